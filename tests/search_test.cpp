@@ -482,15 +482,71 @@ TEST(KinoJss, AnEmptiedOpenSetEscalatesInsteadOfGivingUp) {
   ASSERT_EQ(r.status, Status::kOk) << r.message;
   EXPECT_GE(r.stats.restarts, 1u);
   EXPECT_TRUE(routeIsValid(r.route, world, q.start, q.goal, Vec3::Zero(), sp));
-  // Without the escalation (no guide, no finer closed set) the same search gives up.
+  // Without the escalation (no guide, no finer closed set, no escape motions) the same
+  // search gives up.
   SearchParams plain = sp;
   plain.kino_jss.guide_cell_voxels = 0;
+  plain.kino_jss.escape_motions = false;
   plain.kino_jss.resolution = 0.0;  // stage 2's resolution would equal stage 0's
   plain.resolution = 0.2;
   KinoJss<VoxelMap> given_up(*map, plain);
   const SearchResult p = given_up.search(atRest(q.start), q.goal);
   EXPECT_EQ(p.status, Status::kNoPath) << "the scenario no longer exercises the escalation";
   EXPECT_LT(p.stats.expanded, 500u);
+  // The escape stage alone (no guide, one resolution) finds it.
+  plain.kino_jss.escape_motions = true;
+  KinoJss<VoxelMap> escaped(*map, plain);
+  const SearchResult e = escaped.search(atRest(q.start), q.goal);
+  ASSERT_EQ(e.status, Status::kOk) << e.message;
+  EXPECT_GE(e.stats.restarts, 1u);
+  EXPECT_TRUE(routeIsValid(e.route, world, q.start, q.goal, Vec3::Zero(), plain));
+}
+
+TEST(KinoJss, ReplansFromMovingStatesAtLeastAsOftenAsTheBaseline) {
+  // Replanning starts from the vehicle's current motion, not from rest: states sampled
+  // along a route through each forest (moving at up to v_max, often towards an
+  // obstacle), and the same positions with the velocity turned by 90 degrees.
+  int js_ok = 0, rs_ok = 0, literal_ok = 0, queries = 0;
+  for (const ForestCase& c : forests()) {
+    if (!c.solvable) continue;
+    SearchParams sp;
+    sp.time_budget = 3.0;
+    KinoJss<TestMap> js(*c.map, sp);
+    KinoRs<TestMap> rs(*c.map, sp);
+    SearchParams lp = sp;
+    lp.kino_jss.escape_motions = false;
+    KinoJss<TestMap> literal(*c.map, lp);
+    const SearchResult first = js.search(atRest(c.start), c.goal);
+    ASSERT_TRUE(first.ok()) << first.message;
+    for (double t = 1.0; t < first.route.duration() - 2.0; t += 1.5) {
+      for (int turn = 0; turn < 2; ++turn) {
+        const RouteSample s = first.route.sample(t);
+        KinoState from;
+        from.p = s.p;
+        from.v = turn == 0 ? s.v : Vec3(-s.v.y(), s.v.x(), 0.0);
+        ++queries;
+        const SearchResult a = js.search(from, c.goal);
+        const SearchResult b = rs.search(from, c.goal);
+        if (a.ok()) {
+          ++js_ok;
+          EXPECT_TRUE(routeIsValid(a.route, *c.world, from.p, c.goal, Vec3::Zero(), sp, from.v.norm()));
+        } else {
+          EXPECT_FALSE(b.ok()) << "KinoRs solves it";
+          std::cout << "  KinoJss fails from p = " << from.p.transpose() << " v = " << from.v.transpose() << ": "
+                    << a.message << " (KinoRs " << (b.ok() ? "ok" : "fails") << ")\n";
+        }
+        if (b.ok()) ++rs_ok;
+        if (literal.search(from, c.goal).ok()) ++literal_ok;
+      }
+    }
+  }
+  std::cout << "[ report ] moving starts: KinoJss " << js_ok << " / " << queries << ", KinoRs " << rs_ok << " / "
+            << queries << ", KinoJss without escape motions " << literal_ok << " / " << queries << "\n";
+  // Some turned states are inevitable collisions (2.5 m/s towards a trunk 1 m away
+  // cannot stop at 2 m/s^2); none of them may be one the baseline solves.
+  EXPECT_GE(queries, 12);
+  EXPECT_GE(js_ok, rs_ok);
+  EXPECT_GE(js_ok, queries * 3 / 4);
 }
 
 // ---------------------------------------------------------------------------------

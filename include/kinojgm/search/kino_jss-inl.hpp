@@ -36,7 +36,7 @@ KinoJss<Map>::KinoJss(const Map& map, const SearchParams& params)
     throw std::invalid_argument("KinoJssParams: 3 * disturbance_noise_sigma must be below a_max");
   ws_.allocate(params_.max_nodes);
   if (params_.kino_jss.guide_cell_voxels > 0) guide_.allocate(params_.kino_jss.guide_max_cells);
-  motions_.reserve(64);
+  motions_.reserve(1024);  // the root's escape set is the largest: 125 inputs x init_durations
   for (int x = -1; x <= 1; ++x)
     for (int y = -1; y <= 1; ++y)
       for (int z = -1; z <= 1; ++z) {
@@ -106,6 +106,28 @@ void KinoJss<Map>::pyramidMotions(const Vec3& p, const Vec3& v, const Vec3& goal
     if (lambda > 0.0) add(lambda * brake);
     if (e_f.norm() <= a_lim) add(Vec3::Zero());  // coast
   }
+}
+
+template <class Map>
+void KinoJss<Map>::escapeMotions(const Vec3& e_f, bool root) {
+  const KinoJssParams& jp = params_.kino_jss;
+  const KinoRsParams& rp = params_.kino_rs;
+  const double sigma = jp.disturbance_noise_sigma;
+  const double a_lim = params_.a_max - 3.0 * sigma;
+  const int levels = rp.accel_levels;
+  const double step = 2.0 * a_lim / (levels - 1);
+  const int n_dur = root ? rp.init_durations : 1;
+  for (int i = 0; i < levels; ++i)
+    for (int j = 0; j < levels; ++j)
+      for (int k = 0; k < levels; ++k) {
+        Vec3 u(-a_lim + i * step, -a_lim + j * step, -a_lim + k * step);  // commanded
+        if (u.norm() > a_lim) u *= a_lim / u.norm();
+        for (int d = 1; d <= n_dur; ++d) {
+          const double tau = root ? rp.init_max_tau * d / rp.init_durations : jp.tau;
+          const Vec3 n = rng_.normalVec3(sigma);
+          motions_.push_back(Motion{u, u + e_f + n, u + n, tau});
+        }
+      }
 }
 
 template <class Map>
@@ -197,7 +219,7 @@ Status KinoJss<Map>::search(const KinoState& start, const KinoState& goal, const
   // last stage (SearchParams::resolution); see the escalation below.
   const double coarse_res = jp.resolution > 0.0 ? jp.resolution : params_.resolution;
   double inv_res = 1.0 / coarse_res;
-  int stage = 0;  // 0 plain, 1 guided, 2 guided with the fine closed set
+  int stage = 0;  // 0 plain, 1 guided, 2 guided with the fine closed set, 3 also complete motions
   const double step = 0.5 * map.resolution();
   const double v_max = params_.v_max;
   const double heu_w = jp.lambda_heu * (1.0 + jp.tie_breaker);
@@ -336,6 +358,11 @@ Status KinoJss<Map>::search(const KinoState& start, const KinoState& goal, const
       inv_res = 1.0 / params_.resolution;
       return true;
     }
+    if (stage < 3 && jp.escape_motions) {
+      stage = 3;
+      inv_res = 1.0 / std::min(params_.resolution, coarse_res);
+      return true;
+    }
     return false;
   };
   for (;;) {
@@ -385,7 +412,9 @@ Status KinoJss<Map>::search(const KinoState& start, const KinoState& goal, const
     // Algorithm 2: JSSMotion = pyramid motions + forced-neighbour motions.
     motions_.clear();
     pyramidMotions(cp, cv, goal.p, e_f);
-    if (occupiedAround(cp, &st)) forcedMotions(cp, cv, goal.p, e_f, &st);
+    const bool obstacles_around = occupiedAround(cp, &st);
+    if (obstacles_around) forcedMotions(cp, cv, goal.p, e_f, &st);
+    if (stage == 3 || (jp.escape_motions && cur == root && obstacles_around)) escapeMotions(e_f, cur == root);
 
     for (const Motion& m0 : motions_) {
       ++st.generated;

@@ -40,7 +40,8 @@ namespace kinojgm {
 /// escalates instead of giving up, in stages, each a fresh search from the start:
 /// stage 0 plain (the OBVP heuristic), stage 1 guided (see "heuristic"; also entered
 /// after guide_after_expansions expansions), stage 2 guided with the fine closed set
-/// (SearchParams::resolution, 0.1 m). kNoPath when the last stage empties, or at once
+/// (SearchParams::resolution, 0.1 m), stage 3 with the escape motions at every node
+/// (see "escape motions"). kNoPath when the last stage empties, or at once
 /// when the guide proves the goal cut off from the start. (On Table I's densest
 /// forests about 2 % of the solvable queries need stage 1 or 2 after an empty open
 /// set.)
@@ -81,6 +82,20 @@ namespace kinojgm {
 /// tau_f^2, tau_f the first of {tau, 1.5 tau, 2 tau} whose motion passes checkFea (a
 /// forced neighbour is often unreachable in tau from a standstill). These motions are
 /// corrected and noised like the pyramid's.
+///
+/// **Escape motions (our addition; KinoJssParams::escape_motions).** The pyramid only
+/// points within about 70 degrees of the goal, and the forced neighbours only cover
+/// directions not behind the travel direction. From rest that is enough, but a replan
+/// starts from the vehicle's current motion, often fast and close to an obstacle, and
+/// there the way out may lie behind, or need a short hard brake. So the root, when
+/// checkOccupiedAround holds, also gets KinoRs's full input grid (accel_levels^3
+/// commanded accelerations, projected into the a_max - 3 sigma ball, each held over
+/// every one of KinoRsParams's init durations), disturbance-corrected and noised like
+/// the pyramid; and the last escalation stage gives every node that grid over tau.
+/// The search is then never less complete than the baseline's motion set: on random
+/// forests, replanning from states along a route (and with the velocity turned by 90
+/// degrees) succeeds whenever KinoRs does (tests/search_test.cpp; without escape
+/// motions two of those queries fail). Off, the motion set is the paper's.
 ///
 /// **checkFea.** The commanded acceleration |m_cor - E_f| <= a_max and the speed <=
 /// v_max over the whole primitive: under constant acceleration |v(t)| is convex in t,
@@ -135,7 +150,7 @@ namespace kinojgm {
 /// **Closed set.** On the position voxel at KinoJssParams::resolution (0.2 m; 0 uses
 /// SearchParams::resolution) in stages 0 and 1: a node stands for a whole jump chain
 /// and the pyramid already spreads the motions, and the coarser set holds 8 times
-/// fewer states per pocket volume; stage 2 uses the fine SearchParams::resolution.
+/// fewer states per pocket volume; stages 2 and 3 use the fine SearchParams::resolution.
 ///
 /// **nearGoal and the shot.** As KinoRs's checked shot: the OBVP cubic to the goal over
 /// the (disturbance-aware) heuristic's optimal time, or longer (see tryShot);
@@ -184,6 +199,7 @@ class KinoJss {
   };
   void pyramidMotions(const Vec3& p, const Vec3& v, const Vec3& goal_p, const Vec3& e_f);
   void forcedMotions(const Vec3& p, const Vec3& v, const Vec3& goal_p, const Vec3& e_f, SearchStats* st);
+  void escapeMotions(const Vec3& e_f, bool root);
   bool occupiedAround(const Vec3& p, SearchStats* st) const;
   bool feasible(const Vec3& v, const Vec3& a, const Vec3& a_cmd, double tau) const;
 

@@ -117,6 +117,10 @@ struct KinoJssParams {
   double guide_stretch{1.0};
   /// See guide_stretch [m], >= 0.
   double guide_margin{5.0};
+  /// Escape motions (see KinoJss, "escape motions"): KinoRs's full input grid is added
+  /// at the root when obstacles are around it (over KinoRsParams::init_durations) and
+  /// at every node of a last escalation stage. false gives the paper-literal motion set.
+  bool escape_motions{true};
   /// Largest guide grid (cells over the map window), allocated at construction; a
   /// larger window turns the guide off for that search. >= 1.
   std::size_t guide_max_cells{4000000};
