@@ -250,7 +250,13 @@ Status KinoJss<Map>::search(const KinoState& start, const KinoState& goal, const
   };
   auto near_goal = [&](const Vec3& p) { return (p - goal.p).norm() <= jp.shot_radius; };
 
+  // A fresh search from the start (every stage begins with one). False when the guide
+  // proves the goal cut off from the start.
+  std::uint32_t best = 0;  // the expanded node nearest the goal (the root first)
+  double best_dist = (start.p - goal.p).norm();
   auto restart = [&] {
+    best = 0;
+    best_dist = (start.p - goal.p).norm();
     ws_.reset();
     rng_.seed(jp.seed);
     const std::uint32_t root = ws_.newNode();
@@ -264,15 +270,14 @@ Status KinoJss<Map>::search(const KinoState& start, const KinoState& goal, const
     ws_.table.insert(n.key, root);
     ws_.heap.push(n.f, root);
     ++st.opened;
+    return std::isfinite(n.h);
   };
-  restart();
-  constexpr std::uint32_t root = 0;
-  if (!std::isfinite(nodes[root].h)) {
+  auto cut_off = [&] {
     out->message = "KinoJss: the goal is not connected to the start in the map";
     return finish(Status::kNoPath);
-  }
-  std::uint32_t best = root;
-  double best_dist = (start.p - goal.p).norm();
+  };
+  if (!restart()) return cut_off();
+  constexpr std::uint32_t root = 0;
   RouteSegment shot;
   bool pool_full = false;
   auto partial = [&](Status s, const char* msg) {
@@ -393,13 +398,7 @@ Status KinoJss<Map>::search(const KinoState& start, const KinoState& goal, const
       if (guided) {
         stage = 1;
         ++st.restarts;
-        restart();
-        best = root;
-        best_dist = (start.p - goal.p).norm();
-        if (!std::isfinite(nodes[root].h)) {
-          out->message = "KinoJss: the goal is not connected to the start in the map";
-          return finish(Status::kNoPath);
-        }
+        if (!restart()) return cut_off();
         continue;
       }
     }
@@ -469,13 +468,7 @@ Status KinoJss<Map>::search(const KinoState& start, const KinoState& goal, const
   if (pool_full) return partial(Status::kMaxIterations, "KinoJss: node pool exhausted; best partial route");
   if (!escalate()) break;
   ++st.restarts;
-  restart();
-  best = root;
-  best_dist = (start.p - goal.p).norm();
-  if (!std::isfinite(nodes[root].h)) {
-    out->message = "KinoJss: the goal is not connected to the start in the map";
-    return finish(Status::kNoPath);
-  }
+  if (!restart()) return cut_off();
   }  // for (;;): the escalation stages
   out->route.reset(start.p, start.v);
   out->message = "KinoJss: open set exhausted in every stage, no route";
