@@ -11,3 +11,11 @@ endforeach()
 if(TARGET kinojgm-gp)
   install(TARGETS kinojgm-gp RUNTIME DESTINATION "${CMAKE_INSTALL_BINDIR}")
 endif()
+
+# The main demo as an end-to-end test: the whole loop (sensor, map, Kino-JSS, GP-MPC,
+# true plant in wind) must reach the goal without a ground-truth collision. Its
+# searches are bounded by work, not wall time, so the flight is the same on any machine.
+if(KINOJGM_BUILD_TESTS)
+  add_test(NAME fly_forest_reaches_the_goal_without_collision
+           COMMAND fly_forest --seed 3 --out "${CMAKE_CURRENT_BINARY_DIR}/fly_forest_test.svg")
+endif()

@@ -30,6 +30,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <limits>
 #include <map>
 #include <string>
 #include <vector>
@@ -193,11 +194,18 @@ Route brakingRoute(const Vec3& p, const Vec3& v, const Vec3& e_f_acc, double dec
   return r;
 }
 
-/// Whether the rest of the route (from t0) is free in the map.
-bool routeStillFree(const VoxelMap& map, const Route& route, double t0) {
-  for (double t = t0; t <= route.duration(); t += 0.02)
-    if (!map.isFree(route.sample(t).p, true)) return false;
-  return true;
+/// How far [m] the rest of the route (from t0) runs before its first sample that is
+/// not free in the map; infinity when it is free to its end.
+double freeDistance(const VoxelMap& map, const Route& route, double t0) {
+  double along = 0.0;
+  Vec3 last = route.sample(t0).p;
+  for (double t = t0; t <= route.duration(); t += 0.02) {
+    const Vec3 q = route.sample(t).p;
+    along += (q - last).norm();
+    last = q;
+    if (!map.isFree(q, true)) return along;
+  }
+  return std::numeric_limits<double>::infinity();
 }
 
 /// Identification flight: the NMPC tracks a lemniscate (peak ~3 m/s) in still air and
@@ -303,7 +311,10 @@ int main(int argc, char** argv) {
   mp_rescue.inflation = 0.3;
   VoxelMap rescue_map(mp_rescue);
   SearchParams sp;
-  sp.time_budget = 0.1;
+  // Work bounds, not wall-clock budgets, so that the same seed gives the same flight
+  // on any machine (a real vehicle would use SearchParams::time_budget).
+  sp.time_budget = 0.0;
+  sp.max_nodes = 20000;
   // The searcher bounds the commanded acceleration |a - e_f / m|, which must also
   // cancel the wind: keep the paper's 2 m/s^2 for manoeuvring on top of it.
   sp.a_max = 2.0 + opt.wind.norm();
@@ -311,7 +322,7 @@ int main(int argc, char** argv) {
   KinoJss<VoxelMap> planner(map, sp), rescue_planner(rescue_map, sp);
   GridAstarParams gap;
   gap.heuristic_weight = 2.0;
-  gap.time_budget = 0.02;
+  gap.max_expansions = 300000;
   GridAstar<VoxelMap> grid(map, gap), rescue_grid(rescue_map, gap);
   GridPath grid_path;
   Mpc<ResidualModel> gpmpc(MpcOptions{}, pp.quad, gp);
@@ -320,7 +331,7 @@ int main(int argc, char** argv) {
 
   SearchResult search;
   Route route;
-  bool have_route = false;
+  bool have_route = false, route_on_rescue = false;
   double route_t0 = 0.0, last_plan = -1e9, yaw = kPi / 4, yaw_rate = 0.0;
   Vec3 e_f = Vec3::Zero();  // estimated external force [N], world
   Vec3 look = goal;
@@ -351,7 +362,10 @@ int main(int argc, char** argv) {
     }
 
     // Replan at 4 Hz, or at once when new obstacles block the route.
-    const bool blocked = have_route && step % 2 == 0 && !routeStillFree(map, route, t - route_t0);
+    const double free_ahead = have_route && step % 2 == 0
+                                  ? freeDistance(route_on_rescue ? rescue_map : map, route, t - route_t0)
+                                  : std::numeric_limits<double>::infinity();
+    const bool blocked = std::isfinite(free_ahead);
     if (!have_route || t - last_plan >= 0.25 || blocked) {
       KinoState s{p, plant.velocity()};
       Stopwatch sw;
@@ -370,13 +384,20 @@ int main(int argc, char** argv) {
         route = search.route;
         route_t0 = t;
         have_route = true;
+        route_on_rescue = rescue;
       } else {
         ++failed_plans;
         ++failures[have_goal ? std::string(toString(search.status)) : std::string("NoLocalGoal")];
-        if (!have_route || blocked || t - route_t0 >= route.duration()) {
+        // Keep a blocked route while it is free on the rescue layer for the braking
+        // distance (plus 0.5 m): it curves around what it was planned around, a
+        // straight brake may not, and the next replan, 0.1 s on, may find a way.
+        const double speed = plant.velocity().norm();
+        const double free_rescue = blocked ? freeDistance(rescue_map, route, t - route_t0) : free_ahead;
+        if (!have_route || t - route_t0 >= route.duration() || free_rescue < speed * speed / 4.0 + 0.5) {
           route = brakingRoute(p, plant.velocity(), e_f / mass, 2.0);
           route_t0 = t;
           have_route = true;
+          route_on_rescue = true;  // the brake only has to keep off the obstacles
           ++brakes;
         }
       }
