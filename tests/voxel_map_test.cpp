@@ -975,6 +975,45 @@ TEST(VoxelMapQuery, ForEachOccupiedVisitsExactlyTheOccupiedCentresInTheBox) {
   }
 }
 
+TEST(VoxelMapQuery, FreeBlockMaskEqualsPerVoxelIsFreeAcrossTheRingAndTheWindowEdges) {
+  // A recentred window (so blocks straddle the ring's seams), scanned (so there are
+  // free, occupied and unknown voxels), blocks of every size partly outside it.
+  const ObstacleWorld world = smallForest(8.0, 40, 61);
+  VoxelMapParams mp;
+  mp.window_size = Vec3(6.0, 6.0, 3.0);
+  VoxelMap map(mp);
+  ASSERT_TRUE(map.recenter(Vec3(1.37, -2.21, 0)));
+  DepthSensorParams dp;
+  dp.model = SensorModel::kSpherical;
+  dp.hfov = 2.0 * kPi - 0.01;
+  DepthSensor sensor(dp);
+  DepthScan scan;
+  ASSERT_TRUE(sensor.scan(world, Vec3(1.3, -2.2, 1.2), Quat::Identity(), &scan));
+  map.insertPointCloud(scan.origin_W, scan.points_W);
+  Rng rng(62);
+  const Vec3i lo = map.windowOrigin();
+  int free_bits = 0;
+  for (int n = 0; n < 3000; ++n) {
+    const int k = 1 + static_cast<int>(rng.uniformIndex(4));
+    const Vec3i first(lo.x() - 4 + static_cast<int>(rng.uniformIndex(70)), lo.y() - 4 + static_cast<int>(rng.uniformIndex(70)),
+                      lo.z() - 4 + static_cast<int>(rng.uniformIndex(40)));
+    for (const bool unknown_free : {false, true}) {
+      std::uint64_t expected = 0;
+      int bit = 0;
+      for (int z = 0; z < k; ++z)
+        for (int y = 0; y < k; ++y)
+          for (int x = 0; x < k; ++x, ++bit)
+            if (map.isFree(Vec3i(first.x() + x, first.y() + y, first.z() + z), unknown_free))
+              expected |= std::uint64_t{1} << bit;
+      ASSERT_EQ(map.freeBlockMask(first, k, unknown_free), expected) << n;
+      for (std::uint64_t m = expected; m != 0; m &= m - 1) ++free_bits;
+    }
+  }
+  EXPECT_GT(free_bits, 10000);  // the blocks were not all empty
+  EXPECT_EQ(map.freeBlockMask(lo, 0, true), 0u);
+  EXPECT_EQ(map.freeBlockMask(lo, 5, true), 0u);
+}
+
 TEST(VoxelMapQuery, SegmentIsFreeIffEveryVoxelOnTheSegmentIsFree) {
   const ObstacleWorld world = smallForest(8.0, 40, 53);
   VoxelMapParams mp;

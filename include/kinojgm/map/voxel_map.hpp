@@ -186,6 +186,37 @@ class BasicVoxelMap {
     if (!locate(idx, &i)) return false;
     return (info_[i] | static_cast<std::uint32_t>(unknown_is_free)) == 1u;
   }
+  /// isFree() of the k x k x k voxels from `first` (k in [1, 4]) as a bit mask, bit
+  /// x + k y + k^2 z for voxel first + (x, y, z); voxels out of the window are not
+  /// free. One call instead of k^3 (the route search's geodesic guide reads the map
+  /// this way); k outside [1, 4] gives 0.
+  std::uint64_t freeBlockMask(const Vec3i& first, int k, bool unknown_is_free) const {
+    if (k < 1 || k > 4) return 0;
+    const std::uint32_t unknown_bit = static_cast<std::uint32_t>(unknown_is_free);
+    const long long lx0 = static_cast<long long>(first.x()) - origin_.x();
+    std::uint64_t mask = 0;
+    for (int z = 0; z < k; ++z) {
+      const long long lz = static_cast<long long>(first.z()) + z - origin_.z();
+      if (lz < 0 || lz >= nz_) continue;
+      for (int y = 0; y < k; ++y) {
+        const long long ly = static_cast<long long>(first.y()) + y - origin_.y();
+        if (ly < 0 || ly >= ny_) continue;
+        int sy = static_cast<int>(ly) + shift_y_;
+        sy -= sy >= ny_ ? ny_ : 0;
+        const std::size_t row = (static_cast<std::size_t>(lz) * static_cast<std::size_t>(ny_) +
+                                 static_cast<std::size_t>(sy)) * static_cast<std::size_t>(nx_);
+        for (int x = 0; x < k; ++x) {
+          const long long lx = lx0 + x;
+          if (lx < 0 || lx >= nx_) continue;
+          int sx = static_cast<int>(lx) + shift_x_;
+          sx -= sx >= nx_ ? nx_ : 0;
+          if ((info_[row + static_cast<std::size_t>(sx)] | unknown_bit) == 1u)
+            mask |= std::uint64_t{1} << (x + k * y + k * k * z);
+        }
+      }
+    }
+    return mask;
+  }
   /// Occupied voxels of the window whose offset from idx lies in the stencil (0 out of
   /// the window). isFree() is "count == 0 and known (or unknown allowed)".
   std::uint32_t inflationCount(const Vec3i& idx) const {

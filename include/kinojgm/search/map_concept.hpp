@@ -3,6 +3,7 @@
 /// The map interface the route searchers are templated on (kinojgm::VoxelMap offers
 /// it), and a compile-time check of it.
 
+#include <cstdint>
 #include <type_traits>
 #include <utility>
 
@@ -60,6 +61,13 @@ template <class Map>
 struct HasVoxelQuery<Map, std::void_t<decltype(static_cast<bool (Map::*)(const Vec3i&, bool) const>(&Map::isFree))>>
     : std::true_type {};
 
+/// Whether Map has freeBlockMask(const Vec3i&, int, bool) (VoxelMap's block query).
+template <class Map, class = void>
+struct HasBlockQuery : std::false_type {};
+template <class Map>
+struct HasBlockQuery<Map, std::void_t<decltype(std::declval<const Map&>().freeBlockMask(
+                              std::declval<const Vec3i&>(), 0, false))>> : std::true_type {};
+
 /// isFree() of global voxel `idx` (edge `res`): the index query when Map has one, the
 /// point query at the voxel centre otherwise (the same answer on the concept's grid).
 template <class Map>
@@ -68,6 +76,24 @@ bool voxelIsFree(const Map& map, const Vec3i& idx, double res, bool unknown_is_f
     return map.isFree(idx, unknown_is_free);
   } else {
     return map.isFree(Vec3((idx.x() + 0.5) * res, (idx.y() + 0.5) * res, (idx.z() + 0.5) * res), unknown_is_free);
+  }
+}
+
+/// isFree() of the k^3 voxels from `first` as a mask (bit x + k y + k^2 z): the block
+/// query when Map has one, k^3 voxelIsFree() calls otherwise.
+template <class Map>
+std::uint64_t voxelBlockMask(const Map& map, const Vec3i& first, int k, double res, bool unknown_is_free) {
+  if constexpr (HasBlockQuery<Map>::value) {
+    return map.freeBlockMask(first, k, unknown_is_free);
+  } else {
+    std::uint64_t mask = 0;
+    int bit = 0;
+    for (int z = 0; z < k; ++z)
+      for (int y = 0; y < k; ++y)
+        for (int x = 0; x < k; ++x, ++bit)
+          if (voxelIsFree(map, Vec3i(first.x() + x, first.y() + y, first.z() + z), res, unknown_is_free))
+            mask |= std::uint64_t{1} << bit;
+    return mask;
   }
 }
 

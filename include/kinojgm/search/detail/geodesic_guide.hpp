@@ -77,7 +77,8 @@ void probeWindowAlongAxes(const Map& map, const Vec3& p, double precision, doubl
 /// through 26-adjacent free voxels, so a state whose component the search exhausted
 /// without reaching cannot reach the goal.
 ///
-/// Cost: k^3 map queries per cell touched; no allocation after allocate() for regions
+/// Cost: one block query per cell touched (VoxelMap::freeBlockMask; k^3 point queries
+/// on maps without it), no flood fill for all-free cells; no allocation after allocate() for regions
 /// up to max_cells cells and max_nodes components.
 class GeodesicGuide {
  public:
@@ -168,7 +169,8 @@ class GeodesicGuide {
             const int x = cx + dx;
             if (x < 0 || x >= nx || (dx == 0 && dy == 0 && dz == 0)) continue;
             // Which voxels of the neighbour this component touches; none: no query.
-            const std::uint64_t reach = across(cmask, dx, dy, dz);
+            const std::uint64_t reach = cmask == full_ ? across_full_[(dz + 1) * 9 + (dy + 1) * 3 + dx + 1]
+                                                       : across(cmask, dx, dy, dz);
             if (reach == 0) continue;
             const std::size_t c = (static_cast<std::size_t>(z) * ny + y) * nx + x;
             touch(map, unknown_is_free, static_cast<std::int64_t>(c), queries);
@@ -257,6 +259,9 @@ class GeodesicGuide {
             if (c[a] == k - 1) high_[a] |= bit;
           }
         }
+    for (int dz = -1; dz <= 1; ++dz)
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dx = -1; dx <= 1; ++dx) across_full_[(dz + 1) * 9 + (dy + 1) * 3 + dx + 1] = across(full_, dx, dy, dz);
   }
   std::uint64_t dilate1(std::uint64_t m, int a) const {
     return m | ((m & ~high_[a]) << shift_[a]) | ((m & ~low_[a]) >> shift_[a]);
@@ -287,16 +292,15 @@ class GeodesicGuide {
     const int rem = static_cast<int>(c - static_cast<std::int64_t>(cz) * nx * ny);
     const int cy = rem / nx, cx = rem % nx;
     const Vec3i v0((origin_[0] + cx) * k_, (origin_[1] + cy) * k_, (origin_[2] + cz) * k_);  // first voxel
-    std::uint64_t mask = 0;
-    int bit = 0;
-    for (int z = 0; z < k_; ++z)
-      for (int y = 0; y < k_; ++y)
-        for (int x = 0; x < k_; ++x, ++bit)
-          if (voxelIsFree(map, Vec3i(v0.x() + x, v0.y() + y, v0.z() + z), res_, unknown_is_free))
-            mask |= std::uint64_t{1} << bit;
+    const std::uint64_t mask = voxelBlockMask(map, v0, k_, res_, unknown_is_free);
     *queries += static_cast<std::size_t>(k_ * k_ * k_);
     first_[c] = static_cast<std::uint32_t>(comps_.size());
     std::uint8_t n = 0;
+    if (mask == full_) {  // the common case in open space: one component, no flood fill
+      comps_.push_back(Comp{mask, std::numeric_limits<float>::infinity(), static_cast<std::uint32_t>(c), 0});
+      count_[c] = 1;
+      return;
+    }
     std::uint64_t left = mask;
     while (left != 0) {
       std::uint64_t comp = left & (~left + 1);  // lowest free voxel
@@ -355,6 +359,7 @@ class GeodesicGuide {
   std::uint64_t low_[3]{0, 0, 0};
   std::uint64_t high_[3]{0, 0, 0};
   std::uint64_t full_{0};
+  std::uint64_t across_full_[27]{};  ///< across(full_, d) for the 27 offsets d.
   double res_{0.1};
   double cell_{0.4};
   double inv_cell_{2.5};
