@@ -37,5 +37,6 @@ add_test(NAME consumer_find_package
     -DKINOJGM_STAGE_DIR=${PROJECT_BINARY_DIR}/consumer-stage
     -DKINOJGM_CONSUMER_BINARY_DIR=${PROJECT_BINARY_DIR}/consumer-build
     -DKINOJGM_BUILD_TYPE=$<CONFIG>
+    -DKINOJGM_CONSUMER_SANITIZE=${KINOJGM_SANITIZE}
     -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run_consumer_test.cmake)
 set_tests_properties(consumer_find_package PROPERTIES TIMEOUT 600)
