@@ -36,7 +36,13 @@ KinoJss<Map>::KinoJss(const Map& map, const SearchParams& params)
     throw std::invalid_argument("KinoJssParams: 3 * disturbance_noise_sigma must be below a_max");
   ws_.allocate(params_.max_nodes);
   if (params_.kino_jss.guide_cell_voxels > 0) guide_.allocate(params_.kino_jss.guide_max_cells);
-  motions_.reserve(1024);  // the root's escape set is the largest: 125 inputs x init_durations
+  // Escape motions: KinoRs's grid of commanded inputs, within the noise-reduced limit.
+  escape_inputs_ = detail::inputGrid(params_.a_max - 3.0 * params_.kino_jss.disturbance_noise_sigma,
+                                     params_.kino_rs.accel_levels, true);
+  escape_durations_ = detail::initDurations(params_.kino_rs);
+  // The root's motion set is the largest: 7 x 2 pyramid + brake + coast, at most 26
+  // forced neighbours, and the escape grid over every init duration.
+  motions_.reserve(16 + 26 + escape_inputs_.size() * escape_durations_.size());
   for (int x = -1; x <= 1; ++x)
     for (int y = -1; y <= 1; ++y)
       for (int z = -1; z <= 1; ++z) {
@@ -110,24 +116,19 @@ void KinoJss<Map>::pyramidMotions(const Vec3& p, const Vec3& v, const Vec3& goal
 
 template <class Map>
 void KinoJss<Map>::escapeMotions(const Vec3& e_f, bool root) {
-  const KinoJssParams& jp = params_.kino_jss;
-  const KinoRsParams& rp = params_.kino_rs;
-  const double sigma = jp.disturbance_noise_sigma;
-  const double a_lim = params_.a_max - 3.0 * sigma;
-  const int levels = rp.accel_levels;
-  const double step = 2.0 * a_lim / (levels - 1);
-  const int n_dur = root ? rp.init_durations : 1;
-  for (int i = 0; i < levels; ++i)
-    for (int j = 0; j < levels; ++j)
-      for (int k = 0; k < levels; ++k) {
-        Vec3 u(-a_lim + i * step, -a_lim + j * step, -a_lim + k * step);  // commanded
-        if (u.norm() > a_lim) u *= a_lim / u.norm();
-        for (int d = 1; d <= n_dur; ++d) {
-          const double tau = root ? rp.init_max_tau * d / rp.init_durations : jp.tau;
-          const Vec3 n = rng_.normalVec3(sigma);
-          motions_.push_back(Motion{u, u + e_f + n, u + n, tau});
-        }
+  const double sigma = params_.kino_jss.disturbance_noise_sigma;
+  const double tau = params_.kino_jss.tau;
+  for (const Vec3& u : escape_inputs_) {  // commanded accelerations
+    if (root) {
+      for (const double d : escape_durations_) {
+        const Vec3 n = rng_.normalVec3(sigma);
+        motions_.push_back(Motion{u, u + e_f + n, u + n, d});
       }
+    } else {
+      const Vec3 n = rng_.normalVec3(sigma);
+      motions_.push_back(Motion{u, u + e_f + n, u + n, tau});
+    }
+  }
 }
 
 template <class Map>

@@ -210,6 +210,8 @@ class KinoJss {
   Rng rng_;
   std::vector<Motion> motions_;
   std::vector<Vec3> lattice_;  ///< The 26 unit lattice directions.
+  std::vector<Vec3> escape_inputs_;      ///< KinoRs's input grid, commanded, a_max - 3 sigma.
+  std::vector<double> escape_durations_; ///< KinoRs's init durations (the root's escape set).
   std::vector<Vec3i> lattice_int_;
 };
 

@@ -15,19 +15,8 @@ template <class Map>
 KinoRs<Map>::KinoRs(const Map& map, const SearchParams& params) : map_(&map), params_(params) {
   if (Check c = params_.validate(); !c) throw std::invalid_argument(c.message());
   const KinoRsParams& rp = params_.kino_rs;
-  const int n = rp.accel_levels;
-  const double a_max = params_.a_max;
-  inputs_.reserve(static_cast<std::size_t>(n * n * n));
-  // Fast-Planner's loop order: ax outermost, az innermost, each from -a_max up.
-  for (int i = 0; i < n; ++i)
-    for (int j = 0; j < n; ++j)
-      for (int k = 0; k < n; ++k) {
-        const double step = 2.0 * a_max / (n - 1);
-        Vec3 u(-a_max + i * step, -a_max + j * step, -a_max + k * step);
-        if (rp.limit_norm == LimitNorm::kEuclidean && u.norm() > a_max) u *= a_max / u.norm();
-        inputs_.push_back(u);
-      }
-  for (int k = 1; k <= rp.init_durations; ++k) init_durations_.push_back(rp.init_max_tau * k / rp.init_durations);
+  inputs_ = detail::inputGrid(params_.a_max, rp.accel_levels, rp.limit_norm == LimitNorm::kEuclidean);
+  init_durations_ = detail::initDurations(rp);
   ws_.allocate(params_.max_nodes);
 }
 

@@ -155,6 +155,31 @@ inline double endSpeedCap(double speed0, double v_max, double decay_step) {
   return speed0 > v_max ? std::max(v_max, speed0 - decay_step) : v_max;
 }
 
+/// Fast-Planner's input grid: `levels` values per axis evenly spaced in [-limit,
+/// limit], ax outermost and az innermost, each from -limit up; with `project` the
+/// inputs outside the ball of radius `limit` are scaled onto it (Euclidean limits).
+inline std::vector<Vec3> inputGrid(double limit, int levels, bool project) {
+  std::vector<Vec3> grid;
+  grid.reserve(static_cast<std::size_t>(levels) * levels * levels);
+  const double step = 2.0 * limit / (levels - 1);
+  for (int i = 0; i < levels; ++i)
+    for (int j = 0; j < levels; ++j)
+      for (int k = 0; k < levels; ++k) {
+        Vec3 u(-limit + i * step, -limit + j * step, -limit + k * step);
+        if (project && u.norm() > limit) u *= limit / u.norm();
+        grid.push_back(u);
+      }
+  return grid;
+}
+
+/// Fast-Planner's durations of the first expansion: init_max_tau * k / init_durations,
+/// k = 1..init_durations.
+inline std::vector<double> initDurations(const KinoRsParams& rp) {
+  std::vector<double> d;
+  for (int k = 1; k <= rp.init_durations; ++k) d.push_back(rp.init_max_tau * k / rp.init_durations);
+  return d;
+}
+
 /// Samples the polynomial segment (p0, v0, a0, jerk) over (0, T] at most `step` apart
 /// in arc length (speed_bound bounds |v| on the segment) and asks the map at every
 /// sample. True when all are free. Counts the queries into *queries.
