@@ -208,6 +208,23 @@ double freeDistance(const VoxelMap& map, const Route& route, double t0) {
   return std::numeric_limits<double>::infinity();
 }
 
+/// A sliding-window map with the planners that run on it; the demo keeps two, which
+/// differ in their inflation only.
+struct PlanningLayer {
+  PlanningLayer(double inflation, const SearchParams& sp, const GridAstarParams& gap)
+      : map(params(inflation)), planner(map, sp), grid(map, gap) {}
+  PlanningLayer(const PlanningLayer&) = delete;  // the planners point at `map`
+  PlanningLayer& operator=(const PlanningLayer&) = delete;
+  static VoxelMapParams params(double inflation) {
+    VoxelMapParams mp;
+    mp.inflation = inflation;
+    return mp;
+  }
+  VoxelMap map;
+  KinoJss<VoxelMap> planner;
+  GridAstar<VoxelMap> grid;
+};
+
 /// Identification flight: the NMPC tracks a lemniscate (peak ~3 m/s) in still air and
 /// logs the transitions the ResidualModel learns from.
 std::vector<Transition> identificationFlight(const PlantParams& pp, double dt) {
@@ -300,30 +317,24 @@ int main(int argc, char** argv) {
   const Wind wind(wp);
   Imu imu{ImuParams{}};
   DepthSensor sensor;
-  // 20 x 20 x 5 m window at 0.1 m. The clearance the planner keeps covers the vehicle
-  // radius (0.25 m) plus the MPC's tracking error (about 0.15 m at worst here).
-  VoxelMapParams mp;
-  mp.inflation = 0.45;
-  VoxelMap map(mp);
-  // When a gust has pushed the vehicle inside that margin, the planners run on a
-  // second layer with the bare vehicle radius plus 5 cm, to get out again.
-  VoxelMapParams mp_rescue = mp;
-  mp_rescue.inflation = 0.3;
-  VoxelMap rescue_map(mp_rescue);
+  // The planners keep their searches bounded by work, not wall-clock budgets, so
+  // that the same seed gives the same flight on any machine (a real vehicle would use
+  // SearchParams::time_budget).
   SearchParams sp;
-  // Work bounds, not wall-clock budgets, so that the same seed gives the same flight
-  // on any machine (a real vehicle would use SearchParams::time_budget).
   sp.time_budget = 0.0;
   sp.max_nodes = 20000;
   // The searcher bounds the commanded acceleration |a - e_f / m|, which must also
   // cancel the wind: keep the paper's 2 m/s^2 for manoeuvring on top of it.
   sp.a_max = 2.0 + opt.wind.norm();
   sp.unknown_is_free = false;  // routes through known free space only (see localGoal)
-  KinoJss<VoxelMap> planner(map, sp), rescue_planner(rescue_map, sp);
   GridAstarParams gap;
   gap.heuristic_weight = 2.0;
   gap.max_expansions = 300000;
-  GridAstar<VoxelMap> grid(map, gap), rescue_grid(rescue_map, gap);
+  // 20 x 20 x 5 m windows at 0.1 m. The main layer's clearance covers the vehicle
+  // radius (0.25 m) plus the MPC's tracking error (about 0.15 m at worst here); when a
+  // gust has pushed the vehicle inside that margin, the planners run on the rescue
+  // layer (the bare radius plus 5 cm) to get out again.
+  PlanningLayer main_layer(0.45, sp, gap), rescue_layer(0.3, sp, gap);
   GridPath grid_path;
   Mpc<ResidualModel> gpmpc(MpcOptions{}, pp.quad, gp);
   Mpc<> nmpc(MpcOptions{}, pp.quad);
@@ -331,7 +342,8 @@ int main(int argc, char** argv) {
 
   SearchResult search;
   Route route;
-  bool have_route = false, route_on_rescue = false;
+  bool have_route = false;
+  const PlanningLayer* route_layer = &main_layer;  // the layer the route is checked on
   double route_t0 = 0.0, last_plan = -1e9, yaw = kPi / 4, yaw_rate = 0.0;
   Vec3 e_f = Vec3::Zero();  // estimated external force [N], world
   Vec3 look = goal;
@@ -353,29 +365,27 @@ int main(int argc, char** argv) {
 
     // Sense at 10 Hz into the body-centred window.
     if (step % 2 == 0) {
-      static_cast<void>(map.recenter(p));
-      static_cast<void>(rescue_map.recenter(p));
-      if (sensor.scan(world, p, plant.attitude(), &scan)) {
-        static_cast<void>(map.insertPointCloud(scan.origin_W, scan.points_W));
-        static_cast<void>(rescue_map.insertPointCloud(scan.origin_W, scan.points_W));
+      const bool scanned = static_cast<bool>(sensor.scan(world, p, plant.attitude(), &scan));
+      for (PlanningLayer* layer : {&main_layer, &rescue_layer}) {
+        static_cast<void>(layer->map.recenter(p));
+        if (scanned) static_cast<void>(layer->map.insertPointCloud(scan.origin_W, scan.points_W));
       }
     }
 
     // Replan at 4 Hz, or at once when new obstacles block the route.
     const double free_ahead = have_route && step % 2 == 0
-                                  ? freeDistance(route_on_rescue ? rescue_map : map, route, t - route_t0)
+                                  ? freeDistance(route_layer->map, route, t - route_t0)
                                   : std::numeric_limits<double>::infinity();
     const bool blocked = std::isfinite(free_ahead);
     if (!have_route || t - last_plan >= 0.25 || blocked) {
       KinoState s{p, plant.velocity()};
       Stopwatch sw;
       Vec3 g = goal;
-      const bool rescue = !map.isFree(p, true);
+      const bool rescue = !main_layer.map.isFree(p, true);
       if (rescue) ++rescues;
-      const bool have_goal = rescue ? localGoal(rescue_map, rescue_grid, p, goal, &grid_path, &g, &look)
-                                    : localGoal(map, grid, p, goal, &grid_path, &g, &look);
-      if (have_goal && rescue) rescue_planner.search(s, KinoState{g, Vec3::Zero()}, e_f / mass, &search);
-      if (have_goal && !rescue) planner.search(s, KinoState{g, Vec3::Zero()}, e_f / mass, &search);
+      PlanningLayer& layer = rescue ? rescue_layer : main_layer;
+      const bool have_goal = localGoal(layer.map, layer.grid, p, goal, &grid_path, &g, &look);
+      if (have_goal) layer.planner.search(s, KinoState{g, Vec3::Zero()}, e_f / mass, &search);
       plan_time += sw.seconds();
       ++plans;
       // Only complete routes (ending at rest in known free space) replace the current
@@ -384,7 +394,7 @@ int main(int argc, char** argv) {
         route = search.route;
         route_t0 = t;
         have_route = true;
-        route_on_rescue = rescue;
+        route_layer = &layer;
       } else {
         ++failed_plans;
         ++failures[have_goal ? std::string(toString(search.status)) : std::string("NoLocalGoal")];
@@ -392,12 +402,12 @@ int main(int argc, char** argv) {
         // distance (plus 0.5 m): it curves around what it was planned around, a
         // straight brake may not, and the next replan, 0.1 s on, may find a way.
         const double speed = plant.velocity().norm();
-        const double free_rescue = blocked ? freeDistance(rescue_map, route, t - route_t0) : free_ahead;
+        const double free_rescue = blocked ? freeDistance(rescue_layer.map, route, t - route_t0) : free_ahead;
         if (!have_route || t - route_t0 >= route.duration() || free_rescue < speed * speed / 4.0 + 0.5) {
           route = brakingRoute(p, plant.velocity(), e_f / mass, 2.0);
           route_t0 = t;
           have_route = true;
-          route_on_rescue = true;  // the brake only has to keep off the obstacles
+          route_layer = &rescue_layer;  // the brake only has to keep off the obstacles
           ++brakes;
         }
       }
