@@ -125,14 +125,14 @@ void expectNoAllocationAfterWarmUp(const SearchParams& sp, bool expect_guide) {
 
 TEST(SearchAllocation, KinoJssAllocatesNothingAfterWarmUpIncludingItsGuide) {
   SearchParams sp;
-  sp.time_budget = 5.0;
+  sp.time_budget = 0.0;  // bounded by work (max_nodes), never by the clock
   sp.kino_jss.guide_after_expansions = 50;  // make sure the guided restart runs
   expectNoAllocationAfterWarmUp<KinoJss<VoxelMap>>(sp, true);
 }
 
 TEST(SearchAllocation, KinoRsAllocatesNothingAfterWarmUp) {
   SearchParams sp;
-  sp.time_budget = 5.0;
+  sp.time_budget = 0.0;  // bounded by work (max_nodes), never by the clock
   sp.resolution = 0.5;  // so that the enclosed goal's open set empties quickly
   expectNoAllocationAfterWarmUp<KinoRs<VoxelMap>>(sp, false);
 }

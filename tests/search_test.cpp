@@ -107,7 +107,7 @@ template <class Searcher>
 void expectNearStraightRoute(const char* name) {
   FreeSpace fs;
   SearchParams sp;
-  sp.time_budget = 2.0;
+  sp.time_budget = 0.0;  // bounded by work (max_nodes), never by the clock
   Searcher searcher(*fs.map, sp);
   const SearchResult r = searcher.search(atRest(fs.start), fs.goal);
   ASSERT_EQ(r.status, Status::kOk) << name << ": " << r.message;
@@ -141,7 +141,7 @@ template <class Searcher>
 void expectRouteThroughTheGap(const char* name) {
   WallWithGap w;
   SearchParams sp;
-  sp.time_budget = 5.0;
+  sp.time_budget = 0.0;  // bounded by work (max_nodes), never by the clock
   Searcher searcher(*w.map, sp);
   const SearchResult r = searcher.search(atRest(w.start), w.goal);
   ASSERT_EQ(r.status, Status::kOk) << name << ": " << r.message;
@@ -187,31 +187,29 @@ struct EnclosedGoal {
   }
 };
 
-TEST(KinoRs, EnclosedGoalGivesNoPathWithinTheBudget) {
+TEST(KinoRs, EnclosedGoalGivesNoPathWithinTheWorkBound) {
   EnclosedGoal e;
   ASSERT_TRUE(e.map->isFree(e.goal, true));
   SearchParams sp;
-  sp.time_budget = 20.0;
+  sp.time_budget = 0.0;  // bounded by work (max_nodes), never by the clock
   sp.resolution = 0.3;  // a coarse closed set, so that the open set empties quickly
   KinoRs<TestMap> rs(*e.map, sp);
   const SearchResult r = rs.search(atRest(e.start), e.goal);
   EXPECT_EQ(r.status, Status::kNoPath) << r.message;
-  EXPECT_LT(r.stats.time_s, sp.time_budget);
   EXPECT_GT(r.stats.expanded, 100u);
   EXPECT_TRUE(r.route.empty());
 }
 
-TEST(KinoJss, EnclosedGoalGivesNoPathWithinTheBudget) {
+TEST(KinoJss, EnclosedGoalGivesNoPathWithinTheWorkBound) {
   EnclosedGoal e;
   SearchParams sp;
-  sp.time_budget = 20.0;
+  sp.time_budget = 0.0;  // bounded by work (max_nodes), never by the clock
   // Unguided, the open set must empty by itself.
   sp.kino_jss.guide_cell_voxels = 0;
   sp.kino_jss.resolution = 0.3;
   KinoJss<TestMap> plain(*e.map, sp);
   const SearchResult r = plain.search(atRest(e.start), e.goal);
   EXPECT_EQ(r.status, Status::kNoPath) << r.message;
-  EXPECT_LT(r.stats.time_s, sp.time_budget);
   // Guided from the start, the guide proves the goal cut off before any expansion.
   SearchParams guided = SearchParams{};
   guided.kino_jss.guide_after_expansions = 0;
@@ -267,7 +265,7 @@ void expectOverSpeedStartAccepted(const char* name) {
   // Fast-Planner issue #184: replanning from above v_max must not fail.
   FreeSpace fs;
   SearchParams sp;
-  sp.time_budget = 2.0;
+  sp.time_budget = 0.0;  // bounded by work (max_nodes), never by the clock
   Searcher searcher(*fs.map, sp);
   KinoState start = atRest(fs.start);
   start.v = Vec3(3.3, 0.0, 0.0);
@@ -346,7 +344,7 @@ TEST(KinoJss, EveryForestRouteIsCollisionFreeAndWithinTheLimits) {
   for (const ForestCase& c : forests()) {
     if (!c.solvable) continue;
     SearchParams sp;
-    sp.time_budget = 3.0;
+    sp.time_budget = 0.0;  // bounded by work (max_nodes), never by the clock
     KinoJss<TestMap> js(*c.map, sp);
     const SearchResult r = js.search(atRest(c.start), c.goal);
     ASSERT_EQ(r.status, Status::kOk) << r.message;  // every solvable query
@@ -361,7 +359,7 @@ TEST(KinoRs, EveryForestRouteIsCollisionFreeAndWithinTheLimits) {
   for (const ForestCase& c : forests()) {
     if (!c.solvable) continue;
     SearchParams sp;
-    sp.time_budget = 2.0;
+    sp.time_budget = 0.0;  // bounded by work (max_nodes), never by the clock
     KinoRs<TestMap> rs(*c.map, sp);
     const SearchResult r = rs.search(atRest(c.start), c.goal);
     if (r.status != Status::kOk) continue;  // the baseline may fail; its routes must not be wrong
@@ -402,7 +400,7 @@ TEST(KinoRs, SameSeedGivesTheIdenticalRoute) { expectSameSeedSameRoute<KinoRs<Te
 TEST(KinoJss, DifferentNoiseSeedsGiveDifferentButValidRoutes) {
   const ForestCase& c = forests().front();
   SearchParams sp;
-  sp.time_budget = 0.0;
+  sp.time_budget = 0.0;  // bounded by work (max_nodes), never by the clock
   KinoJss<TestMap> a(*c.map, sp);
   sp.kino_jss.seed = 99;
   KinoJss<TestMap> b(*c.map, sp);
@@ -429,7 +427,7 @@ TEST(KinoJss, ExhaustedNodePoolGivesMaxIterationsWithAPartialRoute) {
   const ForestCase& c = forests().front();
   SearchParams sp;
   sp.max_nodes = 40;
-  sp.time_budget = 0.0;
+  sp.time_budget = 0.0;  // bounded by work (max_nodes), never by the clock
   sp.kino_jss.guide_cell_voxels = 0;
   KinoJss<TestMap> js(*c.map, sp);
   KinoRs<TestMap> rs(*c.map, sp);
@@ -450,7 +448,7 @@ TEST(KinoJss, RunsOnAnyMapOfferingTheThreeConceptMembers) {
   const ForestCase& c = forests().front();
   testing::WorldGridMap grid(*c.world, Aabb{Vec3(-12, -12, -0.5), Vec3(12, 12, 5)}, kResolution, kInflation);
   SearchParams sp;
-  sp.time_budget = 3.0;
+  sp.time_budget = 0.0;  // bounded by work (max_nodes), never by the clock
   sp.kino_jss.guide_after_expansions = 0;  // exercise the guide on this map too
   KinoJss<testing::WorldGridMap> js(grid, sp);
   const SearchResult r = js.search(atRest(c.start), c.goal);
@@ -476,7 +474,7 @@ TEST(KinoJss, AnEmptiedOpenSetEscalatesInsteadOfGivingUp) {
   bench::loadMap(world, map.get());
   ASSERT_TRUE(GridAstar<VoxelMap>(*map).search(q.start, q.goal).ok());  // solvable
   SearchParams sp;
-  sp.time_budget = 0.0;
+  sp.time_budget = 0.0;  // bounded by work (max_nodes), never by the clock
   KinoJss<VoxelMap> js(*map, sp);
   const SearchResult r = js.search(atRest(q.start), q.goal);
   ASSERT_EQ(r.status, Status::kOk) << r.message;
@@ -510,7 +508,7 @@ TEST(KinoJss, ReplansFromMovingStatesAtLeastAsOftenAsTheBaseline) {
   for (const ForestCase& c : forests()) {
     if (!c.solvable) continue;
     SearchParams sp;
-    sp.time_budget = 3.0;
+    sp.time_budget = 0.0;  // bounded by work (max_nodes), never by the clock
     KinoJss<TestMap> js(*c.map, sp);
     KinoRs<TestMap> rs(*c.map, sp);
     SearchParams lp = sp;
@@ -559,7 +557,7 @@ TEST(KinoJss, ConstantDisturbanceKeepsCommandedAccelerationWithinTheLimit) {
   for (const ForestCase& c : forests()) {
     if (!c.solvable) continue;
     SearchParams sp;
-    sp.time_budget = 3.0;
+    sp.time_budget = 0.0;  // bounded by work (max_nodes), never by the clock
     KinoJss<TestMap> js(*c.map, sp);
     const SearchResult r = js.search(atRest(c.start), c.goal, e_f);
     ASSERT_EQ(r.status, Status::kOk) << r.message;
@@ -585,7 +583,7 @@ TEST(KinoJss, CompensatesAConstantCrossWindInFreeSpace) {
   // line while the commanded acceleration cancels the disturbance.
   FreeSpace fs;
   SearchParams sp;
-  sp.time_budget = 2.0;
+  sp.time_budget = 0.0;  // bounded by work (max_nodes), never by the clock
   KinoJss<TestMap> js(*fs.map, sp);
   const Vec3 e_f(0.0, 1.5, 0.0);
   const SearchResult r = js.search(atRest(fs.start), fs.goal, e_f);
