@@ -1,0 +1,301 @@
+#pragma once
+/// @file
+/// planEscape(): the way out for a vehicle that is already inside a planning margin.
+///
+/// The route searchers refuse a start whose voxel is not free in the inflated layer
+/// (kStartInCollision), and rightly so for a planner; but a gust, a tracking error or
+/// a newly seen obstacle can put the vehicle itself inside the margin, and then every
+/// replan fails and a vehicle that merely holds position drifts under the wind into
+/// the obstacle (issue 10: a demo flight hovered inside the margin for 90 s; another
+/// drifted into a trunk at 2.2 m/s^2 of wind). planEscape() gives the way out: a short
+/// route from the current state to the nearest voxel that is free again, chosen to
+/// move away from the nearest obstacle, after which normal planning resumes.
+///
+/// Method.
+/// 1. Targets: a breadth-first search over the 26-connected voxels of the map's
+///    global grid, from the vehicle's voxel through known free voxels (inflated ones
+///    may be crossed; obstacles and unknown space, which may hide one, not), out to
+///    EscapeOptions::search_radius; the first `max_candidates` voxels reached that
+///    are free in the inflated layer (known free: isFree(idx, false)) are the
+///    candidates, nearest first (BFS order = 26-connected distance).
+/// 2. Routes per candidate q, each followed by a rest segment at q: (a) one cubic
+///    segment from (p, v) to (q, 0) over a duration T (the double integrator's
+///    fixed-time boundary-value solution, the same cubic as the searchers' analytic
+///    shot), T the shortest of T_min, T_min + dT, ... <= max_duration keeping |v| <=
+///    v_max and the commanded acceleration |a - e_f| <= a_max (exact: linear in t,
+///    so its norm peaks at an end), which may curve away while it brakes; (b) a
+///    straight brake at the largest deceleration the commanded limit allows, then
+///    such a cubic from rest (the shortest stop when moving towards the obstacle).
+///    The one keeping more clearance is taken.
+/// 3. Clearance: every 0.02 s the distance from the route to the nearest Occupied
+///    voxel cube of the window (brute force over the occupied voxels near the
+///    candidates, exact for axis-aligned cubes). A candidate is accepted when that
+///    clearance never drops below min(c_0, min_clearance) - clearance_slack, c_0 the
+///    clearance at the start: the vehicle never moves closer to an obstacle than it
+///    already is (unless c_0 is already comfortable). If no candidate is accepted the
+///    one with the largest smallest clearance is returned with kInfeasible, as a best
+///    effort (doing nothing is worse under a disturbance).
+///
+/// Cost: the BFS touches at most (2 r / res + 1)^3 voxels (29 791 for r = 1.5 m at
+/// 0.1 m) and each candidate costs (T / 0.02) x (occupied voxels near it) point-cube
+/// distances; a few milliseconds, only when the vehicle is inside a margin. The
+/// function allocates (it is a rare rescue, not a hot path).
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <string>
+#include <vector>
+
+#include "kinojgm/core/result.hpp"
+#include "kinojgm/core/types.hpp"
+#include "kinojgm/map/occupancy.hpp"
+#include "kinojgm/search/route.hpp"
+#include "kinojgm/world/obstacle_world.hpp"
+
+namespace kinojgm {
+
+/// Options of planEscape().
+struct EscapeOptions {
+  double search_radius{1.5};     ///< How far the BFS looks for a free voxel [m], > 0.
+  int max_candidates{24};        ///< Candidate targets tried, nearest first, >= 1.
+  double v_max{3.0};             ///< Speed limit of the escape route [m/s], > 0.
+  double a_max{2.0};             ///< Limit on the commanded acceleration |a - e_f| [m/s^2], > 0.
+  double min_duration{0.4};      ///< Shortest duration of the escape cubic [s], > 0.
+  double max_duration{4.0};      ///< Longest duration of the escape cubic [s], >= min_duration.
+  double duration_step{0.1};     ///< Step of the duration search [s], > 0.
+  /// The clearance the escape must keep: it may not fall below min(c_0, min_clearance)
+  /// - clearance_slack, c_0 the start's clearance [m], >= 0.
+  double min_clearance{0.35};
+  double clearance_slack{0.01};  ///< [m], >= 0.
+  double hold_duration{1.0};     ///< Rest segment appended at the target [s], > 0.
+
+  /// kInvalidArgument naming the first invalid field.
+  Check validate() const {
+    auto pos = [](double x) { return std::isfinite(x) && x > 0.0; };
+    if (!pos(search_radius)) return Error(Status::kInvalidArgument, "EscapeOptions: search_radius must be > 0");
+    if (max_candidates < 1) return Error(Status::kInvalidArgument, "EscapeOptions: max_candidates must be >= 1");
+    if (!pos(v_max) || !pos(a_max)) return Error(Status::kInvalidArgument, "EscapeOptions: v_max and a_max must be > 0");
+    if (!pos(min_duration) || !pos(duration_step) || !std::isfinite(max_duration) || max_duration < min_duration)
+      return Error(Status::kInvalidArgument, "EscapeOptions: need 0 < min_duration <= max_duration, duration_step > 0");
+    if (!(min_clearance >= 0.0) || !(clearance_slack >= 0.0) || !std::isfinite(min_clearance + clearance_slack))
+      return Error(Status::kInvalidArgument, "EscapeOptions: clearances must be >= 0 and finite");
+    if (!pos(hold_duration)) return Error(Status::kInvalidArgument, "EscapeOptions: hold_duration must be > 0");
+    return ok();
+  }
+};
+
+/// What planEscape() found.
+struct EscapeResult {
+  /// kOk (route accepted), kInfeasible (best effort: the route is the candidate with
+  /// the largest clearance, which drops below the bound), kNoPath (no free voxel
+  /// within search_radius, or none reachable within the limits: route empty),
+  /// kInvalidArgument (non-finite state or disturbance, invalid options), kOutOfBounds
+  /// (the vehicle's voxel is outside the map's window).
+  Status status{Status::kNoPath};
+  std::string message;
+  Route route;                   ///< The escape route, ending at rest at `target`.
+  Vec3 target{Vec3::Zero()};     ///< Centre of the chosen free voxel [m].
+  double start_clearance{0.0};   ///< Clearance of the start to the occupied voxels [m].
+  double min_clearance{0.0};     ///< Smallest clearance along the route [m].
+  int candidates{0};             ///< Candidate targets evaluated.
+  bool ok() const { return status == Status::kOk; }
+};
+
+namespace detail {
+
+/// Distance [m] from p to the axis-aligned cube of edge `res` centred on c.
+inline double pointCubeDistance(const Vec3& p, const Vec3& c, double res) {
+  const Vec3 d = ((p - c).cwiseAbs().array() - 0.5 * res).max(0.0).matrix();
+  return d.norm();
+}
+
+/// Fixed-time double-integrator cubic from (p, v) to (q, 0) over T, with the
+/// commanded acceleration a - e_f recorded.
+inline RouteSegment escapeCubic(const Vec3& p, const Vec3& v, const Vec3& q, const Vec3& e_f, double T) {
+  const Vec3 d = q - p - v * T;
+  RouteSegment s;
+  s.p0 = p;
+  s.v0 = v;
+  s.jerk = -12.0 * (d + 0.5 * T * v) / (T * T * T);
+  s.a0 = -v / T - 0.5 * T * s.jerk;
+  s.a_cmd0 = s.a0 - e_f;
+  s.duration = T;
+  return s;
+}
+
+}  // namespace detail
+
+/// Plans an escape from state `start` under the disturbance acceleration `e_f`
+/// [m/s^2] (world frame) to the nearest voxel free in `map`'s inflated layer (see the
+/// file comment). `Map` needs the VoxelMap queries toIndex(), toCenter(), state(idx),
+/// isFree(idx, bool), resolution(), inWindow(idx) and forEachOccupied(box, f).
+template <class Map>
+EscapeResult planEscape(const Map& map, const KinoState& start, const Vec3& e_f,
+                        const EscapeOptions& options = EscapeOptions{}) {
+  EscapeResult out;
+  if (const Check valid = options.validate(); !valid) {
+    out.status = valid.status();
+    out.message = valid.message();
+    return out;
+  }
+  if (!start.p.allFinite() || !start.v.allFinite() || !e_f.allFinite()) {
+    out.status = Status::kInvalidArgument;
+    out.message = "planEscape: non-finite start state or disturbance";
+    return out;
+  }
+  const Vec3i s_idx = map.toIndex(start.p);
+  if (!map.inWindow(s_idx)) {
+    out.status = Status::kOutOfBounds;
+    out.message = "planEscape: the start is outside the map's window";
+    return out;
+  }
+  const double res = map.resolution();
+  const int r = std::max(1, static_cast<int>(std::ceil(options.search_radius / res)));
+  const int n = 2 * r + 1;
+
+  // 1. BFS through non-occupied voxels; candidates are the first free ones reached.
+  std::vector<std::uint8_t> seen(static_cast<std::size_t>(n) * n * n, 0);
+  auto slot = [&](const Vec3i& d) {
+    return (static_cast<std::size_t>(d.z() + r) * n + static_cast<std::size_t>(d.y() + r)) * n +
+           static_cast<std::size_t>(d.x() + r);
+  };
+  std::vector<Vec3i> queue{Vec3i::Zero()};
+  seen[slot(Vec3i::Zero())] = 1;
+  std::vector<Vec3> candidates;
+  for (std::size_t head = 0; head < queue.size() && static_cast<int>(candidates.size()) < options.max_candidates;
+       ++head) {
+    const Vec3i d = queue[head];
+    const Vec3i idx = s_idx + d;
+    if (d != Vec3i::Zero() && map.isFree(idx, false)) {
+      candidates.push_back(map.toCenter(idx));
+      continue;  // a target; do not search beyond it
+    }
+    for (int dz = -1; dz <= 1; ++dz)
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dx = -1; dx <= 1; ++dx) {
+          const Vec3i nd = d + Vec3i(dx, dy, dz);
+          if (nd.cwiseAbs().maxCoeff() > r) continue;
+          std::uint8_t& mark = seen[slot(nd)];
+          if (mark) continue;
+          mark = 1;
+          const Vec3i ni = s_idx + nd;
+          if (map.state(ni) != CellState::kFree) continue;  // out of the window, occupied or unknown
+          queue.push_back(nd);
+        }
+  }
+  if (candidates.empty()) {
+    out.status = Status::kNoPath;
+    out.message = "planEscape: no free voxel reachable within " + std::to_string(options.search_radius) + " m";
+    return out;
+  }
+
+  // 2-3. The occupied voxels that can matter, then each candidate's best route.
+  // The cubic brakes first: it can overshoot by about |v|^2 / (2 a_max) beyond the
+  // candidates, which lie within search_radius.
+  const double box_half = options.search_radius + start.v.squaredNorm() / (2.0 * options.a_max) + 1.0;
+  std::vector<Vec3> occupied;
+  map.forEachOccupied(Aabb{start.p - Vec3::Constant(box_half), start.p + Vec3::Constant(box_half)},
+                      [&](const Vec3& c) { occupied.push_back(c); });
+  auto clearance = [&](const Vec3& p) {
+    double c = std::numeric_limits<double>::infinity();
+    for (const Vec3& o : occupied) c = std::min(c, detail::pointCubeDistance(p, o, res));
+    return c;
+  };
+  out.start_clearance = clearance(start.p);
+  const double bound = std::min(out.start_clearance, options.min_clearance) - options.clearance_slack;
+
+  // Two ways to each candidate: the direct cubic (which may curve away while braking),
+  // or a straight brake at the largest feasible deceleration followed by the cubic
+  // from rest (shorter braking distance when moving towards the obstacle).
+  auto segmentClearance = [&](const RouteSegment& seg, double floor) {
+    double c = std::numeric_limits<double>::infinity();
+    const int samples = std::max(1, static_cast<int>(std::ceil(seg.duration / 0.02)));
+    for (int i = 1; i <= samples && c > floor; ++i) c = std::min(c, clearance(seg.position(seg.duration * i / samples)));
+    return c;
+  };
+  auto shortestCubic = [&](const Vec3& p0, const Vec3& v0, const Vec3& q, RouteSegment* seg) {
+    for (double T = options.min_duration; T <= options.max_duration + 1e-9; T += options.duration_step) {
+      *seg = detail::escapeCubic(p0, v0, q, e_f, T);
+      if (std::max(seg->commanded(0.0).norm(), seg->commanded(T).norm()) > options.a_max) continue;
+      if (maxSpeed(*seg) > std::max(options.v_max, v0.norm())) continue;
+      return true;
+    }
+    return false;
+  };
+  RouteSegment brake;
+  double brake_clear = std::numeric_limits<double>::infinity();
+  bool have_brake = false;
+  if (const double speed = start.v.norm(); speed > 1e-3) {
+    // Kinematic a = -beta v/|v|, commanded -beta v/|v| - e_f within a_max.
+    const Vec3 u = start.v / speed;
+    const double ue = u.dot(e_f);
+    const double disc = ue * ue - e_f.squaredNorm() + options.a_max * options.a_max;
+    const double beta = disc >= 0.0 ? -ue + std::sqrt(disc) : 0.0;
+    if (beta > 1e-3) {
+      brake.p0 = start.p;
+      brake.v0 = start.v;
+      brake.a0 = -beta * u;
+      brake.a_cmd0 = brake.a0 - e_f;
+      brake.duration = speed / beta;
+      brake_clear = segmentClearance(brake, -std::numeric_limits<double>::infinity());
+      have_brake = true;
+    }
+  }
+
+  double best_clear = -std::numeric_limits<double>::infinity();
+  RouteSegment best, best_second;
+  bool best_braked = false;
+  Vec3 best_target = Vec3::Zero();
+  bool have = false;
+  for (const Vec3& q : candidates) {
+    ++out.candidates;
+    RouteSegment seg;
+    if (shortestCubic(start.p, start.v, q, &seg)) {
+      const double c = segmentClearance(seg, best_clear);
+      if (c > best_clear) {
+        best_clear = c;
+        best = seg;
+        best_braked = false;
+        best_target = q;
+        have = true;
+      }
+    }
+    RouteSegment after;
+    if (have_brake && brake_clear > best_clear && shortestCubic(brake.position(brake.duration), Vec3::Zero(), q, &after)) {
+      const double c = std::min(brake_clear, segmentClearance(after, best_clear));
+      if (c > best_clear) {
+        best_clear = c;
+        best = brake;
+        best_second = after;
+        best_braked = true;
+        best_target = q;
+        have = true;
+      }
+    }
+    if (have && best_clear >= bound) break;  // nearest acceptable candidate
+  }
+  if (!have) {
+    out.status = Status::kNoPath;
+    out.message = "planEscape: no free voxel reachable within the speed and acceleration limits";
+    return out;
+  }
+  out.route.reset(start.p, start.v);
+  out.route.append(best);
+  if (best_braked) out.route.append(best_second);
+  RouteSegment hold;
+  hold.a_cmd0 = -e_f;
+  hold.duration = options.hold_duration;
+  out.route.append(hold);
+  out.target = best_target;
+  out.min_clearance = best_clear;
+  out.status = best_clear >= bound ? Status::kOk : Status::kInfeasible;
+  if (!out.ok()) {
+    out.message = "planEscape: best escape keeps " + std::to_string(best_clear) + " m of clearance, below " +
+                  std::to_string(bound) + " m";
+  }
+  return out;
+}
+
+}  // namespace kinojgm

@@ -1,0 +1,113 @@
+#pragma once
+/// @file
+/// UnknownClearance: keeps routes that must be safe (they end at rest in known free
+/// space) a vehicle radius away from unknown space as well as from obstacles.
+///
+/// Why. VoxelMap's inflated layer counts observed occupied voxels only, so a voxel can
+/// be known free and free in the inflated layer right next to unknown voxels, and
+/// unknown space can hide an obstacle: the side of a trunk seen at a grazing angle, a
+/// surface just outside the camera's field of view. A route through such voxels has
+/// the inflation's clearance from what was seen, not from what is there (issue 10: a
+/// route planned at 0.45 m inflation brought the vehicle to 0.31 m of a trunk that
+/// was observed 0.25 s later, and to 0.19 m during the recovery). Checking, along a
+/// route, that no unknown voxel lies within `radius` gives it that clearance from
+/// everything unobserved too, so every obstacle point is either observed (and kept at
+/// the inflation) or at least `radius` away.
+///
+/// Unknown space only shrinks while the vehicle looks around (the window's entering
+/// slabs are far away), so a route that passed the check stays clear of unknown space
+/// until it is replaced; new obstacles are the blocked-route check's business.
+///
+/// Cost: one map state query per stencil voxel (about 4/3 pi (r / res)^3, 123 for
+/// r = 0.3 m at 0.1 m) per checked point; a route check samples every `spacing`
+/// metres. The stencil is built once at construction.
+
+#include <algorithm>
+#include <cmath>
+#include <vector>
+
+#include "kinojgm/core/types.hpp"
+#include "kinojgm/map/occupancy.hpp"
+#include "kinojgm/search/route.hpp"
+
+namespace kinojgm {
+
+/// Stencil query "is any voxel within radius of p unknown (or outside the window)?".
+///
+/// Near the vehicle the radius is ramped down: no check within `blind` of it, then
+/// radius * (d - blind) / ramp up to the full radius at distance d = blind + ramp. A
+/// depth camera's frustum is narrow close to the lens (at 0.3 m the 60 deg vertical
+/// field of view spans 0.35 m) and the voxels around the vehicle itself are often never
+/// observed (behind and beside the lens), while the vehicle is there already and the
+/// space was in front of the camera on the way.
+class UnknownClearance {
+ public:
+  /// Voxels whose cube comes within `radius` [m] of the centre voxel's cube (a
+  /// conservative stencil: every voxel holding a point within radius of any point of
+  /// the centre voxel), for a map of resolution `resolution` [m]; `blind` and `ramp`
+  /// [m] as above.
+  UnknownClearance(double radius, double resolution, double blind = 0.5, double ramp = 1.0)
+      : radius_(radius), resolution_(resolution), blind_(blind), ramp_(std::max(ramp, 1e-9)) {
+    const int k = static_cast<int>(std::ceil(radius / resolution)) + 1;  // the gap is |d| - 1 voxels
+    for (int z = -k; z <= k; ++z)
+      for (int y = -k; y <= k; ++y)
+        for (int x = -k; x <= k; ++x) {
+          // Gap between the two cubes, in voxels, per axis: max(|d| - 1, 0).
+          const Vec3 gap(std::max(std::abs(x) - 1, 0), std::max(std::abs(y) - 1, 0), std::max(std::abs(z) - 1, 0));
+          const double g = gap.norm() * resolution;
+          if (g <= radius + 1e-9) stencil_.push_back({Vec3i(x, y, z), g});
+        }
+    std::sort(stencil_.begin(), stencil_.end(), [](const Offset& a, const Offset& b) { return a.gap < b.gap; });
+  }
+
+  double radius() const { return radius_; }
+  std::size_t stencilSize() const { return stencil_.size(); }
+
+  /// True when no voxel of the stencil within `radius` [m] (at most radius()) around
+  /// p's voxel is Unknown or out of the window. `Map` needs toIndex(p) and state(idx).
+  template <class Map>
+  bool isClear(const Map& map, const Vec3& p, double radius) const {
+    const Vec3i c = map.toIndex(p);
+    for (const Offset& o : stencil_) {
+      if (o.gap > radius + 1e-9) break;
+      const CellState s = map.state(Vec3i(c + o.d));
+      if (s == CellState::kUnknown || s == CellState::kOutOfWindow) return false;
+    }
+    return true;
+  }
+
+  /// isClear() of a point at distance `from_vehicle` [m] from the vehicle, with the
+  /// ramped radius.
+  template <class Map>
+  bool isClearAt(const Map& map, const Vec3& p, double from_vehicle) const {
+    const double r = radius_ * std::clamp((from_vehicle - blind_) / ramp_, 0.0, 1.0);
+    return r <= 0.0 || isClear(map, p, r);
+  }
+
+  /// True when every point of `route` from route time t0 on, sampled at most
+  /// `spacing` [m] apart, isClearAt() with its distance from the route's position at t0
+  /// (where the vehicle is).
+  template <class Map>
+  bool routeIsClear(const Map& map, const Route& route, double t0, double spacing = 0.05) const {
+    const Vec3 first = route.sample(t0).p;
+    const double dt = spacing / std::max(route.maxSpeed(), 0.1);
+    for (double t = t0; t <= route.duration() + dt; t += dt) {
+      const Vec3 p = route.sample(t).p;
+      if (!isClearAt(map, p, (p - first).norm())) return false;
+    }
+    return true;
+  }
+
+ private:
+  struct Offset {
+    Vec3i d;
+    double gap;  ///< Smallest distance between the two voxel cubes [m].
+  };
+  double radius_;
+  double resolution_;
+  double blind_;
+  double ramp_;
+  std::vector<Offset> stencil_;
+};
+
+}  // namespace kinojgm

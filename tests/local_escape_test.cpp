@@ -1,0 +1,150 @@
+// Tests of local/escape.hpp (the way out for a vehicle inside a planning margin) and
+// local/unknown_clearance.hpp (safe routes keep a radius from unknown space), against
+// the ground-truth world (ObstacleWorld::distance) as the independent reference.
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "kinojgm/local/escape.hpp"
+#include "kinojgm/local/unknown_clearance.hpp"
+#include "kinojgm/map/voxel_map.hpp"
+#include "kinojgm/world/obstacle_world.hpp"
+
+namespace kinojgm {
+namespace {
+
+/// A 0.5 m trunk at the origin, loaded into a known map with the demo's main inflation.
+struct Trunk {
+  ObstacleWorld world{Aabb{Vec3(-10, -10, -1), Vec3(10, 10, 5)}};
+  VoxelMap map{params()};
+  static VoxelMapParams params() {
+    VoxelMapParams p;
+    p.window_size = Vec3(8, 8, 5);
+    p.inflation = 0.45;
+    return p;
+  }
+  Trunk() {
+    EXPECT_TRUE(world.addCylinder(Cylinder{Vec2(0, 0), 0.5, -1.0, 5.0}));
+    EXPECT_TRUE(map.recenter(Vec3::Zero()));
+    map.loadWorld(world);
+  }
+};
+
+/// Samples of a route every 10 ms.
+template <class F>
+void forEachSample(const Route& r, F&& f) {
+  for (double t = 0.0; t <= r.duration() + 1e-9; t += 0.01) f(r.sample(t));
+}
+
+TEST(Escape, FromInsideTheMarginReachesAFreeVoxelWithoutApproachingTheObstacle) {
+  Trunk s;
+  const Vec3 p(0.82, 0.1, 1.5);  // 0.32 m from the bark: inside the 0.45 m margin
+  ASSERT_FALSE(s.map.isFree(p, false));
+  const double c0 = s.world.distance(p);
+  EscapeOptions o;
+  const Vec3 wind(0.0, 2.0, 0.0);
+  o.a_max = 2.0 + wind.norm();  // as the demo: the paper's 2 m/s^2 on top of cancelling the wind
+  const EscapeResult e = planEscape(s.map, KinoState{p, Vec3::Zero()}, wind, o);
+  ASSERT_EQ(e.status, Status::kOk) << e.message;
+  EXPECT_TRUE(s.map.isFree(e.route.endPosition(), false)) << "ends in a voxel free at the main inflation";
+  EXPECT_LT(e.route.endVelocity().norm(), 1e-9) << "ends at rest";
+  EXPECT_LE(e.route.maxCommandedAcceleration(), o.a_max + 1e-9);
+  EXPECT_LE(e.route.maxSpeed(), o.v_max + 1e-9);
+  double closest = 1e9;
+  forEachSample(e.route, [&](const RouteSample& q) { closest = std::min(closest, s.world.distance(q.p)); });
+  // The map's voxel cubes lie within a voxel diagonal of the true surface.
+  EXPECT_GE(closest, std::min(c0, o.min_clearance) - o.clearance_slack - std::sqrt(3.0) * 0.1);
+  EXPECT_GT(s.world.distance(e.route.endPosition()), c0) << "moves away from the trunk";
+}
+
+TEST(Escape, MovingTowardsTheObstacleBrakesFirstAndEndsOutsideTheMargin) {
+  Trunk s;
+  const Vec3 p(0.85, 0.0, 1.5);
+  const Vec3 v(-0.6, 0.0, 0.0);  // towards the trunk
+  const EscapeResult e = planEscape(s.map, KinoState{p, v}, Vec3::Zero());
+  ASSERT_FALSE(e.route.empty()) << e.message;
+  EXPECT_TRUE(e.status == Status::kOk || e.status == Status::kInfeasible);
+  double closest = 1e9;
+  forEachSample(e.route, [&](const RouteSample& q) { closest = std::min(closest, s.world.distance(q.p)); });
+  EXPECT_GT(closest, 0.25) << "the 0.25 m vehicle never touches the trunk";
+  EXPECT_TRUE(s.map.isFree(e.route.endPosition(), false));
+  EXPECT_NEAR((e.route.startVelocity() - v).norm(), 0.0, 1e-12) << "starts from the current motion";
+}
+
+TEST(Escape, EnclosedInObstaclesGivesNoPathAndAnEmptyRoute) {
+  ObstacleWorld world(Aabb{Vec3(-5, -5, -1), Vec3(5, 5, 5)});
+  // A closed 1.2 m box shell around the vehicle.
+  const double h = 0.6, t = 0.2;
+  for (int axis = 0; axis < 3; ++axis) {
+    for (const double side : {-1.0, 1.0}) {
+      Vec3 lo = Vec3::Constant(-h - t) + Vec3(0, 0, 1.5), hi = Vec3::Constant(h + t) + Vec3(0, 0, 1.5);
+      if (side < 0) hi[axis] = lo[axis] + t; else lo[axis] = hi[axis] - t;
+      ASSERT_TRUE(world.addBox(Box{lo, hi}));
+    }
+  }
+  VoxelMapParams mp;
+  mp.window_size = Vec3(6, 6, 5);
+  mp.inflation = 0.45;
+  VoxelMap map(mp);
+  ASSERT_TRUE(map.recenter(Vec3::Zero()));
+  map.loadWorld(world);
+  const EscapeResult e = planEscape(map, KinoState{Vec3(0, 0, 1.5), Vec3::Zero()}, Vec3::Zero());
+  EXPECT_EQ(e.status, Status::kNoPath) << e.message;
+  EXPECT_TRUE(e.route.empty());
+  EXPECT_FALSE(e.message.empty());
+}
+
+TEST(Escape, BadInputGivesItsStatus) {
+  Trunk s;
+  const Vec3 nan = Vec3::Constant(std::nan(""));
+  EXPECT_EQ(planEscape(s.map, KinoState{nan, Vec3::Zero()}, Vec3::Zero()).status, Status::kInvalidArgument);
+  EXPECT_EQ(planEscape(s.map, KinoState{Vec3(0.8, 0, 1.5), nan}, Vec3::Zero()).status, Status::kInvalidArgument);
+  EXPECT_EQ(planEscape(s.map, KinoState{Vec3(0.8, 0, 1.5), Vec3::Zero()}, nan).status, Status::kInvalidArgument);
+  EXPECT_EQ(planEscape(s.map, KinoState{Vec3(50, 0, 1.5), Vec3::Zero()}, Vec3::Zero()).status, Status::kOutOfBounds);
+  EscapeOptions bad;
+  bad.max_duration = 0.1;  // below min_duration
+  EXPECT_FALSE(bad.validate());
+  EXPECT_EQ(planEscape(s.map, KinoState{Vec3(0.8, 0, 1.5), Vec3::Zero()}, Vec3::Zero(), bad).status,
+            Status::kInvalidArgument);
+}
+
+TEST(UnknownClearance, FlagsPointsNearUnknownVoxelsAndOnlyThose) {
+  Trunk s;  // everything known after loadWorld
+  const UnknownClearance uc(0.3, s.map.resolution());
+  const Vec3 p(2.05, 2.05, 2.05);
+  EXPECT_TRUE(uc.isClear(s.map, p, 0.3));
+  // One unknown voxel 0.25 m away (gap 0.15 m between the cubes) is within 0.3 m.
+  ASSERT_TRUE(s.map.setState(s.map.toIndex(p + Vec3(0.25, 0, 0)), CellState::kUnknown));
+  EXPECT_FALSE(uc.isClear(s.map, p, 0.3));
+  EXPECT_TRUE(uc.isClear(s.map, p, 0.1)) << "a smaller radius does not reach it";
+  // Brute force: the stencil holds exactly the voxels whose cube gap is within 0.3 m.
+  std::size_t expected = 0;
+  for (int z = -4; z <= 4; ++z)
+    for (int y = -4; y <= 4; ++y)
+      for (int x = -4; x <= 4; ++x) {
+        const Vec3 gap(std::max(std::abs(x) - 1, 0), std::max(std::abs(y) - 1, 0), std::max(std::abs(z) - 1, 0));
+        if (gap.norm() * 0.1 <= 0.3 + 1e-12) ++expected;
+      }
+  EXPECT_EQ(uc.stencilSize(), expected);
+}
+
+TEST(UnknownClearance, RampsTheRadiusDownNearTheVehicleAndChecksRoutes) {
+  Trunk s;
+  const UnknownClearance uc(0.3, s.map.resolution(), 0.5, 1.0);
+  const Vec3 p(2.05, 2.05, 2.05);
+  ASSERT_TRUE(s.map.setState(s.map.toIndex(p + Vec3(0.25, 0, 0)), CellState::kUnknown));
+  EXPECT_TRUE(uc.isClearAt(s.map, p, 0.4)) << "within the blind distance nothing is checked";
+  EXPECT_FALSE(uc.isClearAt(s.map, p, 2.0)) << "far from the vehicle the full radius applies";
+  // A straight route passing the unknown voxel 1.5 m from its start is refused; the same
+  // route starting next to it (inside the blind distance) is not.
+  Route r;
+  r.reset(p - Vec3(0, 1.5, 0), Vec3(0, 1, 0));
+  RouteSegment seg;
+  seg.duration = 3.0;
+  r.append(seg);
+  EXPECT_FALSE(uc.routeIsClear(s.map, r, 0.0));
+  EXPECT_TRUE(uc.routeIsClear(s.map, r, 1.45)) << "from t = 1.45 s the voxel is within 0.1 m of the vehicle";
+}
+
+}  // namespace
+}  // namespace kinojgm
