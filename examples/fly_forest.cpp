@@ -36,6 +36,8 @@
 #include <vector>
 
 #include "kinojgm/kinojgm.hpp"
+#include "kinojgm/local/escape.hpp"
+#include "kinojgm/local/unknown_clearance.hpp"
 
 namespace {
 
@@ -47,6 +49,7 @@ struct Options {
   std::uint64_t seed{1};
   Vec3 wind{0.0, 2.0, 0.0};
   bool nominal{false};
+  bool trace{false};
   std::string out{"fly_forest.svg"};
 };
 
@@ -70,6 +73,8 @@ bool parseArgs(int argc, char** argv, Options* o) {
       if (!parseVec3(argv[++i], &o->wind)) return false;
     } else if (!std::strcmp(argv[i], "--nominal")) {
       o->nominal = true;
+    } else if (!std::strcmp(argv[i], "--trace")) {
+      o->trace = true;
     } else if (!std::strcmp(argv[i], "--out") && v) {
       o->out = argv[++i];
     } else {
@@ -129,8 +134,8 @@ Vec3 freeGoalNear(const VoxelMap& map, const Vec3& p) {
 /// search targets the goal if it lies within 8.5 m, else the point 8.5 m towards it;
 /// when that target is enclosed it tries directions turned by up to +-120 deg.
 /// Returns false when nothing is reachable.
-bool localGoal(const VoxelMap& map, GridAstar<VoxelMap>& grid, const Vec3& p, const Vec3& goal, GridPath* path,
-               Vec3* out, Vec3* look) {
+bool localGoal(const VoxelMap& map, GridAstar<VoxelMap>& grid, const UnknownClearance& unknown, const Vec3& p,
+               const Vec3& goal, GridPath* path, Vec3* out, Vec3* look) {
   Vec3 d = goal - p;
   d.z() = 0.0;
   const double dist = d.norm();
@@ -151,7 +156,7 @@ bool localGoal(const VoxelMap& map, GridAstar<VoxelMap>& grid, const Vec3& p, co
     for (std::size_t i = 1; i < path->points.size(); ++i) {
       const Vec3& q = path->points[i];
       along += (q - path->points[i - 1]).norm();
-      if (along <= 6.0 && map.isFree(q, false)) {
+      if (along <= 6.0 && map.isFree(q, false) && unknown.isClearAt(map, q, (q - p).norm())) {
         *out = q;
       } else {
         // The frontier: look at it (from at least 3 m back, for a bearing).
@@ -353,9 +358,12 @@ int main(int argc, char** argv) {
   double err_sq = 0.0, err_max = 0.0, min_clearance = 1e9, mpc_time = 0.0, plan_time = 0.0;
   int steps = 0, plans = 0, failed_plans = 0, collisions = 0;
   std::map<std::string, int> failures;
-  int rescues = 0, brakes = 0;
+  int rescues = 0, brakes = 0, escapes = 0, escapes_best_effort = 0;
+  EscapeOptions escape_options;
+  escape_options.a_max = sp.a_max;
   bool reached = false;
   const double vehicle_radius = 0.25;
+  const UnknownClearance unknown_clearance(vehicle_radius + 0.05, main_layer.map.resolution());
 
   for (int step = 0; step < static_cast<int>(120.0 / dt); ++step) {
     const double t = step * dt;
@@ -372,8 +380,9 @@ int main(int argc, char** argv) {
       }
     }
 
-    // Replan at 4 Hz, or at once when new obstacles block the route.
-    const double free_ahead = have_route && step % 2 == 0
+    // Replan at 4 Hz, or at once when new obstacles block the route (an escape route
+    // starts inside a margin by definition: it is not checked, only replaced).
+    const double free_ahead = have_route && route_layer && step % 2 == 0
                                   ? freeDistance(route_layer->map, route, t - route_t0)
                                   : std::numeric_limits<double>::infinity();
     const bool blocked = std::isfinite(free_ahead);
@@ -381,12 +390,22 @@ int main(int argc, char** argv) {
       KinoState s{p, plant.velocity()};
       Stopwatch sw;
       Vec3 g = goal;
-      const bool rescue = !main_layer.map.isFree(p, true);
-      if (rescue) ++rescues;
-      PlanningLayer& layer = rescue ? rescue_layer : main_layer;
-      const bool have_goal = localGoal(layer.map, layer.grid, p, goal, &grid_path, &g, &look);
-      if (have_goal) layer.planner.search(s, KinoState{g, Vec3::Zero()}, e_f / mass, &search);
-      plan_time += sw.seconds();
+      const bool inside_main = !main_layer.map.isFree(p, true);
+      const bool inside_rescue = !rescue_layer.map.isFree(p, true);
+      bool have_goal = false, near_unknown = false;
+      search.status = Status::kStartInCollision;
+      PlanningLayer& layer = inside_main ? rescue_layer : main_layer;
+      if (!inside_rescue) {
+        if (inside_main) ++rescues;
+        have_goal = localGoal(layer.map, layer.grid, unknown_clearance, p, goal, &grid_path, &g, &look);
+        if (have_goal) layer.planner.search(s, KinoState{g, Vec3::Zero()}, e_f / mass, &search);
+        // A route must keep a vehicle radius from unknown space too (it may hide an
+        // obstacle the inflation cannot see): refuse it otherwise.
+        if (have_goal && search.ok() && !unknown_clearance.routeIsClear(layer.map, search.route, 0.0)) {
+          search.status = Status::kInfeasible;
+          near_unknown = true;
+        }
+      }
       ++plans;
       // Only complete routes (ending at rest in known free space) replace the current
       // one: a partial route ends in motion and is not safe to follow to its end.
@@ -397,13 +416,36 @@ int main(int argc, char** argv) {
         route_layer = &layer;
       } else {
         ++failed_plans;
-        ++failures[have_goal ? std::string(toString(search.status)) : std::string("NoLocalGoal")];
+        ++failures[inside_rescue  ? std::string("InsideMargin")
+                   : near_unknown ? std::string("NearUnknown")
+                   : have_goal    ? std::string(toString(search.status))
+                                 : std::string("NoLocalGoal")];
         // Keep a blocked route while it is free on the rescue layer for the braking
         // distance (plus 0.5 m): it curves around what it was planned around, a
         // straight brake may not, and the next replan, 0.1 s on, may find a way.
         const double speed = plant.velocity().norm();
         const double free_rescue = blocked ? freeDistance(rescue_layer.map, route, t - route_t0) : free_ahead;
-        if (!have_route || t - route_t0 >= route.duration() || free_rescue < speed * speed / 4.0 + 0.5) {
+        EscapeResult escape;
+        if (inside_main) {
+          // Inside the margin no route can start, and holding position next to an
+          // obstacle under the wind drifts into it: move out to the nearest voxel
+          // free on the main layer (else on the rescue layer), away from the obstacle.
+          escape = planEscape(main_layer.map, s, e_f / mass, escape_options);
+          if (escape.route.empty()) escape = planEscape(rescue_layer.map, s, e_f / mass, escape_options);
+        }
+        if (opt.trace && inside_main) {
+          std::printf("    escape %s: target %.2f %.2f %.2f, map clearance %.3f -> min %.3f, %d candidates; v %.2f %.2f %.2f\n",
+                      toString(escape.status).data(), escape.target.x(), escape.target.y(), escape.target.z(),
+                      escape.start_clearance, escape.min_clearance, escape.candidates, s.v.x(), s.v.y(), s.v.z());
+        }
+        if (!escape.route.empty()) {
+          route = escape.route;
+          route_t0 = t;
+          have_route = true;
+          route_layer = nullptr;
+          ++escapes;
+          if (!escape.ok()) ++escapes_best_effort;
+        } else if (!have_route || t - route_t0 >= route.duration() || free_rescue < speed * speed / 4.0 + 0.5) {
           route = brakingRoute(p, plant.velocity(), e_f / mass, 2.0);
           route_t0 = t;
           have_route = true;
@@ -411,7 +453,13 @@ int main(int argc, char** argv) {
           ++brakes;
         }
       }
+      plan_time += sw.seconds();
       last_plan = t;
+      if (opt.trace) {
+        std::printf("t %6.2f p %6.2f %6.2f %5.2f |v| %4.2f clear %.3f inside %d%d %s%s\n", t, p.x(), p.y(), p.z(),
+                    plant.velocity().norm(), world.distance(p, 5.0), inside_main, inside_rescue,
+                    route_t0 == t ? "new route " : "kept ", (have_goal && search.ok()) ? "planned" : toString(search.status).data());
+      }
     }
 
     // Track with the MPC (reference from the route, the estimate as e_f).
@@ -468,7 +516,8 @@ int main(int argc, char** argv) {
   std::printf("  tracking error    RMSE %.3f m, max %.3f m\n", std::sqrt(err_sq / std::max(steps, 1)), err_max);
   std::printf("  replans           %d (%d failed), mean search %.2f ms\n", plans, failed_plans,
               1e3 * plan_time / std::max(plans, 1));
-  std::printf("  safety            %d replans on the rescue layer, %d emergency brakes\n", rescues, brakes);
+  std::printf("  safety            %d replans on the rescue layer, %d escapes from inside a margin (%d best effort), "
+              "%d emergency brakes\n", rescues, escapes, escapes_best_effort, brakes);
   for (const auto& [what, count] : failures) std::printf("    failed: %-16s %d\n", what.c_str(), count);
   std::printf("  MPC step          mean %.3f ms\n", 1e3 * mpc_time / std::max(steps, 1));
   std::printf("  wind estimate     [%.2f %.2f %.2f] m/s^2 at the end\n", e_f.x() / mass, e_f.y() / mass,
@@ -480,5 +529,11 @@ int main(int argc, char** argv) {
   svg.circle(start.head<2>(), 0.3, "#2e86c1");
   svg.circle(goal.head<2>(), 0.3, "#28b463");
   if (const Check saved = svg.save(opt.out); saved) std::printf("  top view          %s\n", opt.out.c_str());
+  // One machine-readable line for scripts/soak.
+  std::printf("result: seed=%llu obstacles=%d wind=%g,%g,%g mpc=%s reached=%d collisions=%d time=%.2f "
+              "min_clearance=%.3f rmse=%.3f replans=%d failed=%d rescues=%d escapes=%d brakes=%d\n",
+              static_cast<unsigned long long>(opt.seed), opt.obstacles, opt.wind.x(), opt.wind.y(), opt.wind.z(),
+              opt.nominal ? "nmpc" : "gpmpc", reached ? 1 : 0, collisions, flight_time, min_clearance,
+              std::sqrt(err_sq / std::max(steps, 1)), plans, failed_plans, rescues, escapes, brakes);
   return reached && collisions == 0 ? 0 : 1;
 }
