@@ -249,6 +249,21 @@ TEST(KinoRs, StartOrGoalInAnObstacleOrOutsideTheMapGiveTheirStatus) {
   expectQueryStatuses<KinoRs<TestMap>>("KinoRs");
 }
 
+TEST(KinoJss, AStartAtAnUnphysicalSpeedIsAnInvalidArgumentNotANoPath) {
+  // Probe finding (issue 10): a start at 1e300 m/s used to report "the goal is not
+  // connected"; the searchers name the real problem.
+  FreeSpace fs;
+  SearchParams sp;
+  sp.time_budget = 0.0;  // bounded by work (max_nodes), never by the clock
+  KinoJss<TestMap> js(*fs.map, sp);
+  KinoRs<TestMap> rs(*fs.map, sp);
+  const KinoState start{fs.start, Vec3(1e300, 0, 0)};
+  for (const SearchResult& r : {js.search(start, fs.goal), rs.search(start, fs.goal)}) {
+    EXPECT_EQ(r.status, Status::kInvalidArgument);
+    EXPECT_NE(r.message.find("start speed"), std::string::npos) << r.message;
+  }
+}
+
 TEST(KinoJss, ConstructorsRejectInvalidParams) {
   FreeSpace fs;
   SearchParams bad;

@@ -8,6 +8,7 @@
 #include <cmath>
 #include <cstdint>
 #include <limits>
+#include <string>
 #include <vector>
 
 #include "kinojgm/core/types.hpp"
@@ -262,14 +263,18 @@ struct SearchWorkspace {
 };
 
 /// Fills `out` with a failure and returns false.
-inline bool fail(SearchResult* out, Status s, const char* msg) {
+inline bool fail(SearchResult* out, Status s, const std::string& msg) {
   out->status = s;
   out->message = msg;
   return false;
 }
 
+/// Largest start speed the searchers accept, as a multiple of v_max.
+inline constexpr double kMaxStartSpeedFactor = 10.0;
+
 /// The checks both searchers make before searching: finite input, goal velocity
-/// within v_max, start and goal inside the map window and free. False (with `out`
+/// within v_max, start speed within kMaxStartSpeedFactor v_max, start and goal inside
+/// the map window and free. False (with `out`
 /// filled) when the query cannot be searched.
 template <class Map>
 bool checkQuery(const Map& map, const SearchParams& sp, const KinoState& start, const KinoState& goal,
@@ -278,6 +283,13 @@ bool checkQuery(const Map& map, const SearchParams& sp, const KinoState& start, 
       !disturbance.allFinite())
     return fail(out, Status::kInvalidArgument, "search: non-finite start, goal or disturbance");
   if (goal.v.norm() > sp.v_max) return fail(out, Status::kInvalidArgument, "search: goal velocity above v_max");
+  // An over-speed start is accepted (it decays, see SearchParams::overspeed_decay), but
+  // not one no vehicle can have: that is a unit or estimation error upstream.
+  if (start.v.norm() > kMaxStartSpeedFactor * sp.v_max)
+    return fail(out, Status::kInvalidArgument,
+                "search: start speed " + std::to_string(start.v.norm()) + " m/s is above " +
+                    std::to_string(kMaxStartSpeedFactor) + " x v_max (" + std::to_string(sp.v_max) +
+                    " m/s): not a state to plan from");
   if (!map.inWindow(start.p)) return fail(out, Status::kOutOfBounds, "search: start outside the map window");
   if (!map.inWindow(goal.p)) return fail(out, Status::kOutOfBounds, "search: goal outside the map window");
   if (!map.isFree(start.p, sp.unknown_is_free))
