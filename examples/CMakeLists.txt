@@ -12,10 +12,36 @@ if(TARGET kinojgm-gp)
   install(TARGETS kinojgm-gp RUNTIME DESTINATION "${CMAKE_INSTALL_BINDIR}")
 endif()
 
-# The main demo as an end-to-end test: the whole loop (sensor, map, Kino-JSS, GP-MPC,
-# true plant in wind) must reach the goal without a ground-truth collision. Its
-# searches are bounded by work, not wall time, so the flight is the same on any machine.
+# The flight soak (issue 10): the main demo's scenario (249 trunks) over seeds 1..10,
+# both Table II winds and both controllers, and the same 40 flights again with glibc's
+# FMA/AVX2 variants of exp/log/sin/cos masked (what another machine's libm computes:
+# the closed loop is chaotic, so only success over many seeds and both math paths
+# says anything). Each flight is one ctest test labelled `flight`, so ctest -j runs
+# them in parallel and `ctest -LE flight` leaves them out. Every flight must reach
+# the goal without a ground-truth collision (fly_forest's exit status). scripts/soak
+# flies the wider set (seeds 1..30) documented in docs/BENCHMARKS.md.
 if(KINOJGM_BUILD_TESTS)
-  add_test(NAME fly_forest_reaches_the_goal_without_collision
-           COMMAND fly_forest --seed 3 --out "${CMAKE_CURRENT_BINARY_DIR}/fly_forest_test.svg")
+  foreach(seed RANGE 1 10)
+    foreach(wind "0,2,0" "-1,2,0")
+      string(REPLACE "," "_" wind_name "${wind}")
+      string(REPLACE "-" "m" wind_name "${wind_name}")
+      foreach(mpc gpmpc nmpc)
+        set(flags "")
+        if(mpc STREQUAL "nmpc")
+          set(flags "--nominal")
+        endif()
+        foreach(math native masked)
+          set(name "flight_${mpc}_wind${wind_name}_seed${seed}_${math}")
+          add_test(NAME ${name}
+                   COMMAND fly_forest --obstacles 249 --seed ${seed} --wind ${wind} ${flags}
+                           --out "${CMAKE_CURRENT_BINARY_DIR}/${name}.svg")
+          set_tests_properties(${name} PROPERTIES LABELS flight TIMEOUT 600)
+          if(math STREQUAL "masked")
+            set_tests_properties(${name} PROPERTIES
+                                 ENVIRONMENT "GLIBC_TUNABLES=glibc.cpu.hwcaps=-AVX2,-FMA,-FMA4")
+          endif()
+        endforeach()
+      endforeach()
+    endforeach()
+  endforeach()
 endif()

@@ -10,15 +10,19 @@
 // rotor and body drag the nominal model lacks). The forest flight then runs GP-MPC
 // (or the nominal NMPC with --nominal), and the ground truth (FCL) checks every step.
 //
-//   fly_forest [--obstacles N] [--seed S] [--wind X,Y,Z] [--nominal] [--out FILE.svg]
+//   fly_forest [--obstacles N] [--seed S] [--wind X,Y,Z] [--nominal] [--trace] [--out FILE.svg]
 //
 // Safety, FASTER's idea in its simplest form: every route ends at rest and runs
 // through known free space only (the local goal is the last known-free point of a
 // grid A* path, see localGoal), so the vehicle always has a route it can finish; a
 // replan replaces it only when it succeeds (partial routes are refused). The planner
-// keeps 0.45 m from obstacles (vehicle radius 0.25 m plus tracking error); if a gust
-// pushes the vehicle inside that margin, it replans on a second map layer with 0.3 m.
-// When new obstacles block the route and no replan succeeds, the vehicle brakes.
+// keeps 0.45 m from observed obstacles (vehicle radius 0.25 m plus tracking error) and
+// 0.3 m from unknown space (which may hide an obstacle the inflation cannot see,
+// local/unknown_clearance.hpp); if a gust pushes the vehicle inside the 0.45 m margin,
+// it replans on a second map layer with 0.3 m, and if it is inside that too, or no
+// route can start, it escapes to the nearest free voxel, away from the obstacle
+// (local/escape.hpp), instead of holding position there under the wind. When new
+// obstacles block the route and no replan succeeds, the vehicle brakes.
 // Exit status 0 only when the goal is reached without any ground-truth collision.
 //
 // What the demo simplifies, on purpose: the vehicle state (p, v, q, w) is read from
@@ -140,6 +144,12 @@ bool localGoal(const VoxelMap& map, GridAstar<VoxelMap>& grid, const UnknownClea
   d.z() = 0.0;
   const double dist = d.norm();
   const double reach = 8.5;
+  // A grid path may leave known space right at the vehicle (often through the voxel
+  // under it, which the camera never sees): points within this distance of the vehicle
+  // that are not known free are passed over instead of ending the walk.
+  constexpr double kBlind = 0.5;
+  bool have_fallback = false;
+  Vec3 fallback_goal = p, fallback_look = *look;
   for (const double turn : {0.0, 0.5, -0.5, 1.0, -1.0, 1.5, -1.5, 2.1, -2.1}) {
     if (dist <= reach && turn != 0.0) break;
     Vec3 target = goal;
@@ -156,11 +166,14 @@ bool localGoal(const VoxelMap& map, GridAstar<VoxelMap>& grid, const UnknownClea
     for (std::size_t i = 1; i < path->points.size(); ++i) {
       const Vec3& q = path->points[i];
       along += (q - path->points[i - 1]).norm();
-      if (along <= 6.0 && map.isFree(q, false) && unknown.isClearAt(map, q, (q - p).norm())) {
+      const double from_vehicle = (q - p).norm();
+      if (along <= 6.0 && map.isFree(q, false) && unknown.isClearAt(map, q, from_vehicle)) {
         *out = q;
+      } else if (along <= 6.0 && from_vehicle < kBlind) {
+        continue;
       } else {
         // The frontier: look at it (from at least 3 m back, for a bearing).
-        if (!have_look) *look = p + std::max(3.0, (q - p).norm()) * (q - p).normalized();
+        if (!have_look) *look = p + std::max(3.0, from_vehicle) * (q - p).normalized();
         known = false;
         break;
       }
@@ -170,9 +183,26 @@ bool localGoal(const VoxelMap& map, GridAstar<VoxelMap>& grid, const UnknownClea
       }
     }
     if (known && !have_look) *look = path->points.back();
+    // A local goal at the vehicle while the path goes on makes no progress: remember
+    // it and try the next direction.
+    if (!known && (*out - p).norm() < kBlind) {
+      if (!have_fallback) {
+        have_fallback = true;
+        fallback_goal = *out;
+        fallback_look = *look;
+      }
+      continue;
+    }
     return true;
   }
-  return false;
+  if (!have_fallback) return false;
+  // Every direction is stuck at the edge of known space: hold there and turn the camera
+  // a quarter turn from the frontier, to see more of the surroundings.
+  *out = fallback_goal;
+  Vec3 side = fallback_look - p;
+  side.z() = 0.0;
+  *look = p + Eigen::AngleAxisd(0.5 * kPi, Vec3::UnitZ()) * side;
+  return true;
 }
 
 /// The fallback when the route ahead is blocked and no new one is found: brake along
@@ -279,7 +309,7 @@ int main(int argc, char** argv) {
   Options opt;
   if (!parseArgs(argc, argv, &opt)) {
     std::fprintf(stderr,
-                 "usage: fly_forest [--obstacles N] [--seed S] [--wind X,Y,Z] [--nominal] [--out FILE.svg]\n");
+                 "usage: fly_forest [--obstacles N] [--seed S] [--wind X,Y,Z] [--nominal] [--trace] [--out FILE.svg]\n");
     return 2;
   }
   const double dt = 0.05;  // control period, the MPC's T_s (the paper's)
@@ -300,7 +330,12 @@ int main(int argc, char** argv) {
   // Learn the model error first.
   const PlantParams pp;
   const double mass = pp.quad.mass;
-  ResidualModel gp;
+  // The hyper-parameters are fitted on 150 of the ~380 transitions (the likelihood
+  // costs O(n^3)): the drag law is smooth in the velocity and 150 points cover the
+  // lemniscate's +-3 m/s, at an eighth of the 300-point default's fit time.
+  ResidualModelOptions gp_options;
+  gp_options.hyper_samples = 150;
+  ResidualModel gp(gp_options);
   Stopwatch fit_clock;
   if (!opt.nominal) {
     const std::vector<Transition> data = identificationFlight(pp, dt);
@@ -321,10 +356,19 @@ int main(int argc, char** argv) {
   wp.seed = opt.seed;
   const Wind wind(wp);
   Imu imu{ImuParams{}};
-  DepthSensor sensor;
-  // The planners keep their searches bounded by work, not wall-clock budgets, so
-  // that the same seed gives the same flight on any machine (a real vehicle would use
-  // SearchParams::time_budget).
+  // 80 x 60 pixels over 90 x 60 deg: 1.1 deg per pixel, one 0.1 m voxel at the 5 m
+  // range, so every voxel of the frustum is still crossed by a ray, at a quarter of
+  // the 160 x 120 default's cost (ray casting and map insertion were half the demo's
+  // run time).
+  DepthSensorParams sensor_params;
+  sensor_params.width = 80;
+  sensor_params.height = 60;
+  DepthSensor sensor(sensor_params);
+  // The planners keep their searches bounded by work, not wall-clock budgets, so that
+  // the same seed gives the same flight on the same machine whatever its load (a real
+  // vehicle would use SearchParams::time_budget). Across machines flights differ: glibc
+  // picks FMA/AVX2 variants of exp/log/sin/cos at run time and the closed loop
+  // amplifies the last bit, which is why the soak flies many seeds with both variants.
   SearchParams sp;
   sp.time_budget = 0.0;
   sp.max_nodes = 20000;
