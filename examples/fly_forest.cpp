@@ -138,7 +138,7 @@ Vec3 freeGoalNear(const VoxelMap& map, const Vec3& p) {
 /// search targets the goal if it lies within 8.5 m, else the point 8.5 m towards it;
 /// when that target is enclosed it tries directions turned by up to +-120 deg.
 /// Returns false when nothing is reachable.
-bool localGoal(const VoxelMap& map, GridAstar<VoxelMap>& grid, const UnknownClearance& unknown, const Vec3& p,
+bool localGoal(const VoxelMap& map, GridAstar<VoxelMap>& grid, const UnknownClearance* unknown, const Vec3& p,
                const Vec3& goal, GridPath* path, Vec3* out, Vec3* look) {
   Vec3 d = goal - p;
   d.z() = 0.0;
@@ -167,7 +167,7 @@ bool localGoal(const VoxelMap& map, GridAstar<VoxelMap>& grid, const UnknownClea
       const Vec3& q = path->points[i];
       along += (q - path->points[i - 1]).norm();
       const double from_vehicle = (q - p).norm();
-      if (along <= 6.0 && map.isFree(q, false) && unknown.isClearAt(map, q, from_vehicle)) {
+      if (along <= 6.0 && map.isFree(q, false) && (!unknown || unknown->isClearAt(map, q, from_vehicle))) {
         *out = q;
       } else if (along <= 6.0 && from_vehicle < kBlind) {
         continue;
@@ -195,7 +195,8 @@ bool localGoal(const VoxelMap& map, GridAstar<VoxelMap>& grid, const UnknownClea
     }
     return true;
   }
-  if (!have_fallback) return false;
+  // With the unknown-space check, being stuck means: try again without it.
+  if (!have_fallback || unknown) return false;
   // Every direction is stuck at the edge of known space: hold there and turn the camera
   // a quarter turn from the frontier, to see more of the surroundings.
   *out = fallback_goal;
@@ -402,7 +403,7 @@ int main(int argc, char** argv) {
   double err_sq = 0.0, err_max = 0.0, min_clearance = 1e9, mpc_time = 0.0, plan_time = 0.0;
   int steps = 0, plans = 0, failed_plans = 0, collisions = 0;
   std::map<std::string, int> failures;
-  int rescues = 0, brakes = 0, escapes = 0, escapes_best_effort = 0;
+  int rescues = 0, brakes = 0, escapes = 0, escapes_best_effort = 0, relaxed = 0;
   EscapeOptions escape_options;
   escape_options.a_max = sp.a_max;
   bool reached = false;
@@ -438,17 +439,33 @@ int main(int argc, char** argv) {
       const bool inside_rescue = !rescue_layer.map.isFree(p, true);
       bool have_goal = false, near_unknown = false;
       search.status = Status::kStartInCollision;
-      PlanningLayer& layer = inside_main ? rescue_layer : main_layer;
-      if (!inside_rescue) {
-        if (inside_main) ++rescues;
-        have_goal = localGoal(layer.map, layer.grid, unknown_clearance, p, goal, &grid_path, &g, &look);
-        if (have_goal) layer.planner.search(s, KinoState{g, Vec3::Zero()}, e_f / mass, &search);
-        // A route must keep a vehicle radius from unknown space too (it may hide an
-        // obstacle the inflation cannot see): refuse it otherwise.
-        if (have_goal && search.ok() && !unknown_clearance.routeIsClear(layer.map, search.route, 0.0)) {
-          search.status = Status::kInfeasible;
-          near_unknown = true;
+      // The main layer first; the rescue layer when the vehicle is inside the main
+      // margin, or when the main layer finds nothing (a pocket the vehicle entered on
+      // the rescue layer can be closed at the main inflation).
+      PlanningLayer* layer = nullptr;
+      // On each layer, local goal and route first keep 0.3 m from unknown space; when
+      // that finds nothing (at the edge of what the camera can see, or near the
+      // window's top), without that margin, as the last resort.
+      for (PlanningLayer* candidate : {&main_layer, &rescue_layer}) {
+        if (!candidate->map.isFree(p, true)) continue;
+        if (candidate == &rescue_layer) ++rescues;
+        layer = candidate;
+        for (const UnknownClearance* uc : {&unknown_clearance, static_cast<const UnknownClearance*>(nullptr)}) {
+          near_unknown = false;
+          have_goal = localGoal(layer->map, layer->grid, uc, p, goal, &grid_path, &g, &look);
+          if (have_goal) layer->planner.search(s, KinoState{g, Vec3::Zero()}, e_f / mass, &search);
+          // A route must keep a vehicle radius from unknown space too (it may hide an
+          // obstacle the inflation cannot see): refuse it otherwise.
+          if (uc && have_goal && search.ok() && !uc->routeIsClear(layer->map, search.route, 0.0)) {
+            search.status = Status::kInfeasible;
+            near_unknown = true;
+          }
+          if (have_goal && search.ok()) {
+            if (!uc) ++relaxed;
+            break;
+          }
         }
+        if (have_goal && search.ok()) break;
       }
       ++plans;
       // Only complete routes (ending at rest in known free space) replace the current
@@ -457,7 +474,7 @@ int main(int argc, char** argv) {
         route = search.route;
         route_t0 = t;
         have_route = true;
-        route_layer = &layer;
+        route_layer = layer;
       } else {
         ++failed_plans;
         ++failures[inside_rescue  ? std::string("InsideMargin")
@@ -469,27 +486,31 @@ int main(int argc, char** argv) {
         // straight brake may not, and the next replan, 0.1 s on, may find a way.
         const double speed = plant.velocity().norm();
         const double free_rescue = blocked ? freeDistance(rescue_layer.map, route, t - route_t0) : free_ahead;
+        const bool keep =
+            have_route && t - route_t0 < route.duration() && free_rescue >= speed * speed / 4.0 + 0.5;
         EscapeResult escape;
-        if (inside_main) {
-          // Inside the margin no route can start, and holding position next to an
-          // obstacle under the wind drifts into it: move out to the nearest voxel
-          // free on the main layer (else on the rescue layer), away from the obstacle.
+        if (!keep && inside_main) {
+          // No route to keep and none can start here, and holding position next to an
+          // obstacle under the wind drifts into it: move out to the nearest voxel free
+          // on the main layer (else on the rescue layer), away from the obstacle.
           escape = planEscape(main_layer.map, s, e_f / mass, escape_options);
           if (escape.route.empty()) escape = planEscape(rescue_layer.map, s, e_f / mass, escape_options);
+          if (opt.trace) {
+            std::printf("    escape %s: target %.2f %.2f %.2f, map clearance %.3f -> min %.3f, %d candidates\n",
+                        toString(escape.status).data(), escape.target.x(), escape.target.y(), escape.target.z(),
+                        escape.start_clearance, escape.min_clearance, escape.candidates);
+          }
         }
-        if (opt.trace && inside_main) {
-          std::printf("    escape %s: target %.2f %.2f %.2f, map clearance %.3f -> min %.3f, %d candidates; v %.2f %.2f %.2f\n",
-                      toString(escape.status).data(), escape.target.x(), escape.target.y(), escape.target.z(),
-                      escape.start_clearance, escape.min_clearance, escape.candidates, s.v.x(), s.v.y(), s.v.z());
-        }
-        if (!escape.route.empty()) {
+        if (keep) {
+          // Follow the current route on.
+        } else if (!escape.route.empty()) {
           route = escape.route;
           route_t0 = t;
           have_route = true;
           route_layer = nullptr;
           ++escapes;
           if (!escape.ok()) ++escapes_best_effort;
-        } else if (!have_route || t - route_t0 >= route.duration() || free_rescue < speed * speed / 4.0 + 0.5) {
+        } else {
           route = brakingRoute(p, plant.velocity(), e_f / mass, 2.0);
           route_t0 = t;
           have_route = true;
@@ -561,7 +582,8 @@ int main(int argc, char** argv) {
   std::printf("  replans           %d (%d failed), mean search %.2f ms\n", plans, failed_plans,
               1e3 * plan_time / std::max(plans, 1));
   std::printf("  safety            %d replans on the rescue layer, %d escapes from inside a margin (%d best effort), "
-              "%d emergency brakes\n", rescues, escapes, escapes_best_effort, brakes);
+              "%d emergency brakes, %d routes without the unknown-space margin\n",
+              rescues, escapes, escapes_best_effort, brakes, relaxed);
   for (const auto& [what, count] : failures) std::printf("    failed: %-16s %d\n", what.c_str(), count);
   std::printf("  MPC step          mean %.3f ms\n", 1e3 * mpc_time / std::max(steps, 1));
   std::printf("  wind estimate     [%.2f %.2f %.2f] m/s^2 at the end\n", e_f.x() / mass, e_f.y() / mass,
@@ -575,9 +597,9 @@ int main(int argc, char** argv) {
   if (const Check saved = svg.save(opt.out); saved) std::printf("  top view          %s\n", opt.out.c_str());
   // One machine-readable line for scripts/soak.
   std::printf("result: seed=%llu obstacles=%d wind=%g,%g,%g mpc=%s reached=%d collisions=%d time=%.2f "
-              "min_clearance=%.3f rmse=%.3f replans=%d failed=%d rescues=%d escapes=%d brakes=%d\n",
+              "min_clearance=%.3f rmse=%.3f replans=%d failed=%d rescues=%d escapes=%d brakes=%d relaxed=%d\n",
               static_cast<unsigned long long>(opt.seed), opt.obstacles, opt.wind.x(), opt.wind.y(), opt.wind.z(),
               opt.nominal ? "nmpc" : "gpmpc", reached ? 1 : 0, collisions, flight_time, min_clearance,
-              std::sqrt(err_sq / std::max(steps, 1)), plans, failed_plans, rescues, escapes, brakes);
+              std::sqrt(err_sq / std::max(steps, 1)), plans, failed_plans, rescues, escapes, brakes, relaxed);
   return reached && collisions == 0 ? 0 : 1;
 }
