@@ -112,29 +112,49 @@ bool ExternalForceEstimator::finiteState() const {
 }
 
 void ExternalForceEstimator::applyTransition(Covariance* X) const {
-  // X <- X F^T, column blocks (contiguous in column-major storage). F, with the
-  // blocks of the last interval (first order in dt):
+  // X <- F X F^T for F of the last interval (first order in dt):
   //   dp+     = dp + dt dv + dt/2 F_v_theta dtheta + dt^2/2 de_f
   //   dv+     = dv + F_v_theta dtheta + dt de_f
   //   dtheta+ = F_theta_theta dtheta - dt db_g
-  // Each right-hand side reads only columns that are written after it.
+  // First X F^T by column blocks, then F (X F^T) by row blocks; only the p, v and
+  // theta blocks change. Each right-hand side reads only blocks written after it.
+  // The result is symmetric up to rounding; the accelerometer update that follows
+  // every propagation mirrors it exactly.
   const double dt = dt_;
+  const Mat3 F_p_theta = 0.5 * dt * F_v_theta_;
+  const double h2 = 0.5 * dt * dt;
   Covariance& x = *X;
-  x.middleCols<3>(Idx::kP) += dt * x.middleCols<3>(Idx::kV) +
-                              x.middleCols<3>(Idx::kTheta) * (0.5 * dt * F_v_theta_).transpose() +
-                              (0.5 * dt * dt) * x.middleCols<3>(Idx::kEf);
+  x.middleCols<3>(Idx::kP) += dt * x.middleCols<3>(Idx::kV) + x.middleCols<3>(Idx::kTheta) * F_p_theta.transpose() +
+                              h2 * x.middleCols<3>(Idx::kEf);
   x.middleCols<3>(Idx::kV) += x.middleCols<3>(Idx::kTheta) * F_v_theta_.transpose() + dt * x.middleCols<3>(Idx::kEf);
-  const Eigen::Matrix<double, Idx::kSize, 3> th =
+  const Eigen::Matrix<double, Idx::kSize, 3> cth =
       x.middleCols<3>(Idx::kTheta) * F_theta_theta_.transpose() - dt * x.middleCols<3>(Idx::kBg);
-  x.middleCols<3>(Idx::kTheta) = th;
+  x.middleCols<3>(Idx::kTheta) = cth;
+  x.middleRows<3>(Idx::kP) += dt * x.middleRows<3>(Idx::kV) + F_p_theta * x.middleRows<3>(Idx::kTheta) +
+                              h2 * x.middleRows<3>(Idx::kEf);
+  x.middleRows<3>(Idx::kV) += F_v_theta_ * x.middleRows<3>(Idx::kTheta) + dt * x.middleRows<3>(Idx::kEf);
+  const Eigen::Matrix<double, 3, Idx::kSize> rth =
+      F_theta_theta_ * x.middleRows<3>(Idx::kTheta) - dt * x.middleRows<3>(Idx::kBg);
+  x.middleRows<3>(Idx::kTheta) = rth;
 }
 
 Check ExternalForceEstimator::fuse(const Vec3& r, const Mat3& Rm, const Block* blocks, int n_blocks, double gate,
                                    double* nis) {
+  // P H^T and S = H P H^T + R from the non-zero 3-column blocks of H only.
   Gain PHt = Gain::Zero();
-  for (int b = 0; b < n_blocks; ++b) PHt.noalias() += P_.middleCols<3>(blocks[b].col) * blocks[b].H.transpose();
+  for (int b = 0; b < n_blocks; ++b) {
+    if (blocks[b].identity)
+      PHt += P_.middleCols<3>(blocks[b].col);
+    else
+      PHt.noalias() += P_.middleCols<3>(blocks[b].col) * blocks[b].H.transpose();
+  }
   Mat3 S = Rm;
-  for (int b = 0; b < n_blocks; ++b) S.noalias() += blocks[b].H * PHt.middleRows<3>(blocks[b].col);
+  for (int b = 0; b < n_blocks; ++b) {
+    if (blocks[b].identity)
+      S += PHt.middleRows<3>(blocks[b].col);
+    else
+      S.noalias() += blocks[b].H * PHt.middleRows<3>(blocks[b].col);
+  }
   S = (0.5 * (S + S.transpose())).eval();
   const Eigen::LLT<Mat3> llt(S);
   if (llt.info() != Eigen::Success) {
@@ -146,13 +166,20 @@ Check ExternalForceEstimator::fuse(const Vec3& r, const Mat3& Rm, const Block* b
   if (*nis > gate) return Error(Status::kInfeasible, "ExternalForceEstimator: innovation beyond the gate");
   const Gain K = llt.solve(PHt.transpose()).transpose();
   const ErrorVec dx = K * r;
-  // Joseph form, factored for a 3-row H: A = (I - K H) P, P+ = A (I - K H)^T + K R K^T.
-  P_.noalias() -= K * PHt.transpose();
-  Gain AHt = -K * Rm;
-  for (int b = 0; b < n_blocks; ++b) AHt.noalias() += P_.middleCols<3>(blocks[b].col) * blocks[b].H.transpose();
-  P_.noalias() -= AHt * K.transpose();
-  const Covariance Pt = P_.transpose();
-  P_ = 0.5 * (P_ + Pt);
+  // Joseph form, expanded: (I - K H) P (I - K H)^T + K R K^T
+  //   = P - K (P H^T)^T - (P H^T) K^T + K S K^T    for any gain K,
+  // with K S K^T = (K L)(K L)^T, S = L L^T. Evaluated on the lower triangle and
+  // mirrored: exactly symmetric, and about half the work of the factored product.
+  const Gain KL = K * llt.matrixL();
+  for (int j = 0; j < Idx::kSize; ++j) {
+    const double k0 = K(j, 0), k1 = K(j, 1), k2 = K(j, 2);
+    const double h0 = PHt(j, 0), h1 = PHt(j, 1), h2 = PHt(j, 2);
+    const double l0 = KL(j, 0), l1 = KL(j, 1), l2 = KL(j, 2);
+    for (int i = j; i < Idx::kSize; ++i)
+      P_(i, j) += -(K(i, 0) * h0 + K(i, 1) * h1 + K(i, 2) * h2) - (PHt(i, 0) * k0 + PHt(i, 1) * k1 + PHt(i, 2) * k2) +
+                  (KL(i, 0) * l0 + KL(i, 1) * l1 + KL(i, 2) * l2);
+  }
+  P_.triangularView<Eigen::StrictlyUpper>() = P_.transpose();
   inject(dx);
   return ok();
 }
@@ -203,9 +230,6 @@ Check ExternalForceEstimator::propagate(const ImuSample& imu, const Thrusts& thr
   F_v_theta_ = -R_mid * mpc::skew(Vec3(0.0, 0.0, c_mean)) * dt;
   F_theta_theta_ = dq.toRotationMatrix().transpose();
   applyTransition(&P_);
-  Covariance Y = P_.transpose();
-  applyTransition(&Y);
-  P_ = Y.transpose();
   auto addNoise = [this, dt](int i, double density) { P_.diagonal().segment<3>(i).array() += density * density * dt; };
   addNoise(Idx::kV, opts_.velocity_noise_density);
   addNoise(Idx::kTheta, opts_.gyro_noise_density);
@@ -224,7 +248,7 @@ Check ExternalForceEstimator::propagate(const ImuSample& imu, const Thrusts& thr
   const Vec3 e_tot_B = R1.transpose() * (e_f_ + known_acc_W);
   const Vec3 predicted = Vec3(0.0, 0.0, T1.sum() / mass_) + e_tot_B + b_a_;
   const Vec3 r = imu.acc_B - predicted;
-  const Block blocks[3] = {{Idx::kTheta, mpc::skew(e_tot_B)}, {Idx::kBa, Mat3::Identity()}, {Idx::kEf, R1.transpose()}};
+  const Block blocks[3] = {{Idx::kTheta, mpc::skew(e_tot_B), false}, {Idx::kBa, Mat3::Identity(), true}, {Idx::kEf, R1.transpose(), false}};
   const double var = opts_.accel_noise_density * opts_.accel_noise_density / dt +
                      opts_.thrust_accel_sigma * opts_.thrust_accel_sigma;
   double nis = 0.0;
@@ -271,9 +295,9 @@ Check ExternalForceEstimator::update(const OdometryMeasurement& z) {
   Check c = ok();
   {
     const Vec3 r = z.p_W - (p_ - v_ * lag);
-    const Block blocks[2] = {{Idx::kP, Mat3::Identity()}, {Idx::kV, -lag * Mat3::Identity()}};
+    const Block blocks[2] = {{Idx::kP, Mat3::Identity(), true}, {Idx::kV, -lag * Mat3::Identity(), false}};
     double nis = 0.0;
-    c = fuse(r, z.cov_p, blocks, 2, opts_.innovation_gate, &nis);
+    c = fuse(r, z.cov_p, blocks, lag == 0.0 ? 1 : 2, opts_.innovation_gate, &nis);
     diag_.innovation.segment<3>(0) = r;
     diag_.innovation_dof += 3;
     nis_total += nis;
@@ -281,7 +305,7 @@ Check ExternalForceEstimator::update(const OdometryMeasurement& z) {
   if (c && z.has_attitude) {
     const Quat back = expQuat(-w_ * lag);
     const Vec3 r = logQuat((q_ * back).conjugate() * z.q_W_B.normalized());
-    const Block blocks[1] = {{Idx::kTheta, back.toRotationMatrix().transpose()}};
+    const Block blocks[1] = {{Idx::kTheta, back.toRotationMatrix().transpose(), false}};
     double nis = 0.0;
     c = fuse(r, z.cov_theta, blocks, 1, opts_.innovation_gate, &nis);
     diag_.innovation.segment<3>(3) = r;
@@ -290,7 +314,7 @@ Check ExternalForceEstimator::update(const OdometryMeasurement& z) {
   }
   if (c && z.has_velocity) {
     const Vec3 r = z.v_W - (v_ - acc_W_ * lag);
-    const Block blocks[1] = {{Idx::kV, Mat3::Identity()}};
+    const Block blocks[1] = {{Idx::kV, Mat3::Identity(), true}};
     double nis = 0.0;
     c = fuse(r, z.cov_v, blocks, 1, opts_.innovation_gate, &nis);
     diag_.innovation.segment<3>(6) = r;

@@ -95,10 +95,12 @@ struct ExternalForceEstimatorDiagnostics {
 /// gyro sample, the attitude at mid-interval for the thrust direction, exact
 /// constant-acceleration kinematics for p and v. The covariance is propagated with the
 /// first-order transition F = I + A dt (block-sparse; about 1 400 multiply-adds), the
-/// process noise Q = diag(density^2 dt). Every update uses the Joseph form, evaluated
-/// in factored form for a 3-row measurement H: A = P - K (P H^T)^T, then
-/// P+ = A - (A H^T - K R) K^T, which is (I - K H) P (I - K H)^T + K R K^T exactly,
-/// then symmetrised. The odometry blocks (position, attitude, velocity; independent)
+/// process noise Q = diag(density^2 dt). Every update (3 rows of H at a time) uses
+/// the Joseph form (I - K H) P (I - K H)^T + K R K^T, expanded as
+/// P - K (P H^T)^T - (P H^T) K^T + (K L)(K L)^T with S = L L^T (the same matrix for
+/// any gain K), evaluated on the lower triangle and mirrored, so that P is exactly
+/// symmetric after every call (about 1 700 multiply-adds). The odometry blocks
+/// (position, attitude, velocity; independent)
 /// are fused one after the other, which equals the joint update; their NIS values add
 /// up to the joint NIS.
 ///
@@ -138,7 +140,7 @@ class ExternalForceEstimator {
   /// the caller already models over the interval (see the class comment).
   /// kInvalidArgument (nothing changed) for non-finite data, imu.t not after the
   /// filter's time or more than max_imu_dt after it, or an uninitialised filter;
-  /// kNumericalError when diverged. About 4 000 multiply-adds, no allocation.
+  /// kNumericalError when diverged. About 3 500 multiply-adds, no allocation.
   Check propagate(const ImuSample& imu, const Thrusts& thrust_cmd_N, const Vec3& known_acc_W = Vec3::Zero());
 
   /// Fuses an odometry fix (position; attitude and velocity when present), shifted
@@ -183,12 +185,13 @@ class ExternalForceEstimator {
   struct Block {
     int col;
     Mat3 H;
+    bool identity;  ///< H is the identity (skips the products).
   };
   /// Fuses r = H dx + n, n ~ N(0, Rm), H given by `blocks`; when `gate` is finite and
   /// the NIS exceeds it, fuses nothing and returns kInfeasible. *nis gets the NIS.
   Check fuse(const Vec3& r, const Mat3& Rm, const Block* blocks, int n_blocks, double gate, double* nis);
   void inject(const Eigen::Matrix<double, EstimatorErrorIndex::kSize, 1>& dx);
-  /// X <- F X for the transition F of the last interval (row operations).
+  /// X <- F X F^T for the transition F of the last interval (block-sparse).
   void applyTransition(Covariance* X) const;
   bool finiteState() const;
 
