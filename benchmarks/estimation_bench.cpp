@@ -213,6 +213,24 @@ void BM_EstimatorUpdatePoseFix(benchmark::State& state) {
 }
 BENCHMARK(BM_EstimatorUpdatePoseFix)->UseManualTime();
 
+void BM_EstimatorFixPeriod(benchmark::State& state) {
+  // One 50 Hz odometry period: four propagations and one pose update (CPU time is
+  // meaningful here, unlike under manual timing); update ~ this - 4 x propagate.
+  const Recording& rec = timingRecording();
+  ExternalForceEstimator est(ExternalForceEstimatorOptions{}, PlantParams{}.quad);
+  static_cast<void>(est.initialize(rec.x0, 0.0));
+  std::size_t k = 0;
+  for (auto _ : state) {
+    if (k + kOdometryEvery > rec.imu.size()) {
+      static_cast<void>(est.initialize(rec.x0, 0.0));
+      k = 0;
+    }
+    for (int i = 0; i < kOdometryEvery; ++i, ++k) benchmark::DoNotOptimize(est.propagate(rec.imu[k], rec.u[k]));
+    benchmark::DoNotOptimize(est.update(rec.fixes[k / kOdometryEvery - 1]));
+  }
+}
+BENCHMARK(BM_EstimatorFixPeriod);
+
 void BM_LowPassBaselineSample(benchmark::State& state) {
   // The demo's low-pass, per IMU sample (the attitude comes from the truth there).
   const Recording& rec = timingRecording();
@@ -237,7 +255,7 @@ void BM_AccuracyTableII(benchmark::State& state) {
   const Vec3 n_f = state.range(0) == 0 ? Vec3(0.0, 2.0, 0.0) : Vec3(-1.0, 2.0, 0.0);
   const double t_step = 2.0, duration = 8.0, mass = PlantParams{}.quad.mass;
   const int seeds = 10;
-  std::vector<double> rms_est, rms_lp, rms_ratio, set_est, set_lp, rms_nolag, p_rms, v_rms, th_rms;
+  std::vector<double> rms_est, rms_lp, rms_ratio, set_est, set_lp, set5_est, set5_lp, rms_nolag, p_rms, v_rms, th_rms;
   ExternalForceEstimatorOptions no_lag;
   no_lag.motor_time_constant = 0.0;
   for (auto _ : state) {
@@ -253,9 +271,12 @@ void BM_AccuracyTableII(benchmark::State& state) {
       p_rms.push_back(est.p_rms);
       v_rms.push_back(est.v_rms);
       th_rms.push_back(est.theta_rms);
-      const double band = 0.1 * n_f.norm();
-      set_est.push_back(settling(runEstimator(clean, ExternalForceEstimatorOptions{}, 0.0).e_f, clean, t_step, band));
-      set_lp.push_back(settling(lowPass(clean, mass), clean, t_step, band));
+      const std::vector<Vec3> est_clean = runEstimator(clean, ExternalForceEstimatorOptions{}, 0.0).e_f;
+      const std::vector<Vec3> lp_clean = lowPass(clean, mass);
+      set_est.push_back(settling(est_clean, clean, t_step, 0.1 * n_f.norm()));
+      set_lp.push_back(settling(lp_clean, clean, t_step, 0.1 * n_f.norm()));
+      set5_est.push_back(settling(est_clean, clean, t_step, 0.05 * n_f.norm()));
+      set5_lp.push_back(settling(lp_clean, clean, t_step, 0.05 * n_f.norm()));
     }
   }
   state.counters["ef_rmse_est"] = median(rms_est);
@@ -265,6 +286,8 @@ void BM_AccuracyTableII(benchmark::State& state) {
   state.counters["settle_est_s"] = median(set_est);
   state.counters["settle_lowpass_s"] = median(set_lp);
   state.counters["settle_est_max_s"] = *std::max_element(set_est.begin(), set_est.end());
+  state.counters["settle5_est_s"] = median(set5_est);
+  state.counters["settle5_lowpass_s"] = median(set5_lp);
   state.counters["p_rmse_m"] = median(p_rms);
   state.counters["v_rmse_mps"] = median(v_rms);
   state.counters["att_rmse_rad"] = median(th_rms);
