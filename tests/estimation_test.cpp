@@ -41,9 +41,10 @@ Reference reference(double t, const Vec3& centre, double radius, double omega) {
   return r;
 }
 
-Eigen::Vector4d control(const Plant& plant, const Reference& ref) {
+/// `soft` scales the gains down for a controller sampled at 20 Hz.
+Eigen::Vector4d control(const Plant& plant, const Reference& ref, double soft = 1.0) {
   const QuadrotorParams& qp = plant.params().quad;
-  const Vec3 a_des = ref.a + 6.0 * (ref.p - plant.position()) + 4.0 * (ref.v - plant.velocity()) +
+  const Vec3 a_des = ref.a + 6.0 * soft * (ref.p - plant.position()) + 4.0 * soft * (ref.v - plant.velocity()) +
                      Vec3(0.0, 0.0, qp.gravity);
   const Mat3 R = plant.attitude().normalized().toRotationMatrix();
   const Vec3 z_des = a_des.normalized();
@@ -56,7 +57,7 @@ Eigen::Vector4d control(const Plant& plant, const Reference& ref) {
   const Vec3 e_R(E(2, 1), E(0, 2), E(1, 0));
   const Vec3 w = plant.bodyRates();
   const Vec3 J = qp.inertia_diag;
-  const Vec3 tau = J.cwiseProduct(-100.0 * e_R - 15.0 * w) + w.cross(J.cwiseProduct(w));
+  const Vec3 tau = J.cwiseProduct(-100.0 * soft * soft * e_R - 15.0 * soft * w) + w.cross(J.cwiseProduct(w));
   const double thrust = qp.mass * a_des.dot(R.col(2));
   const Eigen::Vector4d wrench(thrust, tau.x(), tau.y(), tau.z());
   return qp.allocationMatrix().inverse() * wrench;
@@ -73,6 +74,7 @@ struct ScenarioConfig {
   double radius{0.0};       // 0: hover
   double omega{1.0};
   std::uint64_t seed{1};
+  double control_softness{1.0};
   bool known_drag{false};   // pass the true drag as known_acc_W
   ExternalForceEstimatorOptions options{};
 };
@@ -119,7 +121,7 @@ Flight simulate(const ScenarioConfig& cfg) {
   const double m = pp.quad.mass;
   for (int k = 0; k < steps; ++k) {
     const double t = k * cfg.imu_dt;
-    const Eigen::Vector4d u = control(plant, reference(t, start, cfg.radius, cfg.omega));
+    const Eigen::Vector4d u = control(plant, reference(t, start, cfg.radius, cfg.omega), cfg.control_softness);
     const Vec3 a_dist = t >= cfg.wind_step_t ? wind.acceleration(t) : Vec3::Zero();
     EXPECT_TRUE(plant.step(u, a_dist, cfg.imu_dt));
     const ImuSample s = imu.measure(plant, cfg.imu_dt);
@@ -724,6 +726,29 @@ TEST(ExternalForceEstimator, SameSeedGivesBitIdenticalEstimates) {
     ASSERT_EQ(a.samples[k].e_est, b.samples[k].e_est);
     ASSERT_EQ(a.samples[k].P, b.samples[k].P);
   }
+}
+
+TEST(ExternalForceEstimator, WorksAtTheDemosTwentyHertzImuRateWithConvertedOptions) {
+  // examples/fly_forest samples the IMU once per 50 ms control period; the options
+  // then come from estimatorOptionsForImu(ImuParams{}, 0.05).
+  ScenarioConfig cfg;
+  cfg.duration = 10.0;
+  cfg.imu_dt = 0.05;
+  cfg.odometry_every = 1;
+  cfg.control_softness = 0.4;
+  cfg.radius = 1.0;
+  cfg.omega = 0.5;
+  cfg.wind_step_t = 2.0;
+  cfg.wind.nominal_acc = Vec3(-1.0, 2.0, 0.0);
+  cfg.options = estimatorOptionsForImu(ImuParams{}, 0.05);
+  const Flight run = simulate(cfg);
+  ASSERT_EQ(run.failed_calls, 0);
+  EXPECT_LE(run.gated, 1);
+  const double e_rms = rms(run.samples, 3.0, cfg.duration, &Sample::def);
+  const double p_rms = rms(run.samples, 3.0, cfg.duration, &Sample::dp);
+  std::printf("20 Hz: e_f RMSE %.4f m/s^2, position RMSE %.4f m\n", e_rms, p_rms);
+  EXPECT_LT(e_rms, 0.15);
+  EXPECT_LT(p_rms, 0.02);
 }
 
 }  // namespace
