@@ -12,7 +12,10 @@
 // on at t = 2 s, 8 s per flight, seeds 1..10. Settling time: from the step until the
 // e_f error stays below 10 % of |n_f| for good, on the clean step (Wind's noise off).
 // RMSE: with Wind's noise (per-axis 0.25 m/s^2, norm bounded at 0.5, 20 Hz), from 1 s
-// after the step to the end, against the true model error modelErrorForceW() / m.
+// after the step to the end, against the true model error modelErrorForceW() / m;
+// slow_*: against its slow part n_f + drag (the truth minus Wind's 20 Hz noise, which
+// no estimator can predict beyond its 50 ms hold); walk02_*: the estimator with
+// external_acc_walk = 0.2 instead of the default 1.6.
 #include <benchmark/benchmark.h>
 
 #include <algorithm>
@@ -61,6 +64,7 @@ struct Recording {
   std::vector<Eigen::Vector4d> u;
   std::vector<OdometryMeasurement> fixes;  // fixes[k / 4] after imu[k] when k % 4 == 3
   std::vector<Vec3> e_true;                // model error / m at imu[k].t
+  std::vector<Vec3> e_slow;                // the same without Wind's 20 Hz noise (n_f + drag)
   std::vector<Mat3> R_true;                // attitude at imu[k].t
   std::vector<State13> x_true;
 };
@@ -93,6 +97,7 @@ Recording record(const Vec3& n_f, double noise_sigma, std::uint64_t seed, double
     rec.u.push_back(u);
     if (k % kOdometryEvery == kOdometryEvery - 1) rec.fixes.push_back(odo.measure(plant, kOdometryEvery * kDt));
     rec.e_true.push_back(plant.modelErrorForceW() / pp.quad.mass);
+    rec.e_slow.push_back(rec.e_true.back() - (t >= t_step ? wind.noise(t) : Vec3::Zero()));
     rec.R_true.push_back(plant.attitude().normalized().toRotationMatrix());
     rec.x_true.push_back(plant.state());
   }
@@ -142,12 +147,12 @@ EstimatorTrace runEstimator(const Recording& rec, const ExternalForceEstimatorOp
   return tr;
 }
 
-double rmse(const std::vector<Vec3>& est, const Recording& rec, double t0) {
+double rmse(const std::vector<Vec3>& est, const Recording& rec, double t0, bool slow = false) {
   double s = 0.0;
   int n = 0;
   for (std::size_t k = 0; k < est.size(); ++k)
     if (rec.imu[k].t >= t0) {
-      s += (est[k] - rec.e_true[k]).squaredNorm();
+      s += (est[k] - (slow ? rec.e_slow[k] : rec.e_true[k])).squaredNorm();
       ++n;
     }
   return std::sqrt(s / n);
@@ -255,9 +260,12 @@ void BM_AccuracyTableII(benchmark::State& state) {
   const Vec3 n_f = state.range(0) == 0 ? Vec3(0.0, 2.0, 0.0) : Vec3(-1.0, 2.0, 0.0);
   const double t_step = 2.0, duration = 8.0, mass = PlantParams{}.quad.mass;
   const int seeds = 10;
+  std::vector<double> slow_est_lp, slow_est, slow_lp, slow_walk02, inst_walk02, set_walk02;
   std::vector<double> rms_est, rms_lp, rms_ratio, set_est, set_lp, set5_est, set5_lp, rms_nolag, p_rms, v_rms, th_rms;
   ExternalForceEstimatorOptions no_lag;
   no_lag.motor_time_constant = 0.0;
+  ExternalForceEstimatorOptions slow_walk;  // a slower e_f: closer to the mean wind
+  slow_walk.external_acc_walk = 0.2;
   for (auto _ : state) {
     for (int s = 1; s <= seeds; ++s) {
       const Recording noisy = record(n_f, 0.25, s, duration, t_step);
@@ -267,6 +275,15 @@ void BM_AccuracyTableII(benchmark::State& state) {
       rms_est.push_back(rmse(est.e_f, noisy, t_step + 1.0));
       rms_lp.push_back(rmse(lp, noisy, t_step + 1.0));
       rms_ratio.push_back(rms_est.back() / rms_lp.back());
+      slow_est.push_back(rmse(est.e_f, noisy, t_step + 1.0, true));
+      std::vector<Vec3> est_lp = est.e_f;  // the estimate through the demo's 0.2 s low-pass
+      for (std::size_t k = 1; k < est_lp.size(); ++k) est_lp[k] = est_lp[k - 1] + (kDt / 0.2) * (est.e_f[k] - est_lp[k - 1]);
+      slow_est_lp.push_back(rmse(est_lp, noisy, t_step + 1.0, true));
+      slow_lp.push_back(rmse(lp, noisy, t_step + 1.0, true));
+      const std::vector<Vec3> est_w02 = runEstimator(noisy, slow_walk, t_step + 1.0).e_f;
+      slow_walk02.push_back(rmse(est_w02, noisy, t_step + 1.0, true));
+      inst_walk02.push_back(rmse(est_w02, noisy, t_step + 1.0));
+      set_walk02.push_back(settling(runEstimator(clean, slow_walk, 0.0).e_f, clean, t_step, 0.1 * n_f.norm()));
       rms_nolag.push_back(rmse(runEstimator(noisy, no_lag, t_step + 1.0).e_f, noisy, t_step + 1.0));
       p_rms.push_back(est.p_rms);
       v_rms.push_back(est.v_rms);
@@ -286,6 +303,12 @@ void BM_AccuracyTableII(benchmark::State& state) {
   state.counters["settle_est_s"] = median(set_est);
   state.counters["settle_lowpass_s"] = median(set_lp);
   state.counters["settle_est_max_s"] = *std::max_element(set_est.begin(), set_est.end());
+  state.counters["slow_rmse_est"] = median(slow_est);
+  state.counters["slow_rmse_lowpass"] = median(slow_lp);
+  state.counters["slow_rmse_est_lowpassed"] = median(slow_est_lp);
+  state.counters["walk02_rmse"] = median(inst_walk02);
+  state.counters["walk02_slow_rmse"] = median(slow_walk02);
+  state.counters["walk02_settle_s"] = median(set_walk02);
   state.counters["settle5_est_s"] = median(set5_est);
   state.counters["settle5_lowpass_s"] = median(set5_lp);
   state.counters["p_rmse_m"] = median(p_rms);
