@@ -277,7 +277,8 @@ void BM_AccuracyTableII(benchmark::State& state) {
       rms_ratio.push_back(rms_est.back() / rms_lp.back());
       slow_est.push_back(rmse(est.e_f, noisy, t_step + 1.0, true));
       std::vector<Vec3> est_lp = est.e_f;  // the estimate through the demo's 0.2 s low-pass
-      for (std::size_t k = 1; k < est_lp.size(); ++k) est_lp[k] = est_lp[k - 1] + (kDt / 0.2) * (est.e_f[k] - est_lp[k - 1]);
+      for (std::size_t k = 1; k < est_lp.size(); ++k)
+        est_lp[k] = est_lp[k - 1] + (kDt / 0.2) * (est.e_f[k] - est_lp[k - 1]);
       slow_est_lp.push_back(rmse(est_lp, noisy, t_step + 1.0, true));
       slow_lp.push_back(rmse(lp, noisy, t_step + 1.0, true));
       const std::vector<Vec3> est_w02 = runEstimator(noisy, slow_walk, t_step + 1.0).e_f;

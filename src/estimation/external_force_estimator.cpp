@@ -248,7 +248,9 @@ Check ExternalForceEstimator::propagate(const ImuSample& imu, const Thrusts& thr
   const Vec3 e_tot_B = R1.transpose() * (e_f_ + known_acc_W);
   const Vec3 predicted = Vec3(0.0, 0.0, T1.sum() / mass_) + e_tot_B + b_a_;
   const Vec3 r = imu.acc_B - predicted;
-  const Block blocks[3] = {{Idx::kTheta, mpc::skew(e_tot_B), false}, {Idx::kBa, Mat3::Identity(), true}, {Idx::kEf, R1.transpose(), false}};
+  const Block blocks[3] = {{Idx::kTheta, mpc::skew(e_tot_B), false},
+                           {Idx::kBa, Mat3::Identity(), true},
+                           {Idx::kEf, R1.transpose(), false}};
   const double var = opts_.accel_noise_density * opts_.accel_noise_density / dt +
                      opts_.thrust_accel_sigma * opts_.thrust_accel_sigma;
   double nis = 0.0;
@@ -267,7 +269,8 @@ Check ExternalForceEstimator::propagate(const ImuSample& imu, const Thrusts& thr
 Check ExternalForceEstimator::update(const OdometryMeasurement& z) {
   if (!initialized_) return invalid("update: not initialised");
   if (diverged_) return health();
-  if (Check c = z.validate(); !c) return Error(Status::kInvalidArgument, "ExternalForceEstimator::update: " + c.message());
+  if (Check c = z.validate(); !c)
+    return Error(Status::kInvalidArgument, "ExternalForceEstimator::update: " + c.message());
   if (have_fix_ && z.t <= last_fix_t_) return invalid("update: fix out of order (not after the previous fused one)");
   const double lag = t_ - z.t;  // > 0: the fix is older than the estimate
   if (lag > opts_.max_measurement_age) return invalid("update: stale fix (older than max_measurement_age)");

@@ -79,7 +79,9 @@ struct ExternalForceEstimatorDiagnostics {
 /// thrust and gravity do not explain of what the IMU and the odometry see. The
 /// odometry fixes the pose (and, through the dynamics, the mean of e_f), which
 /// separates the accelerometer bias (body frame, constant) from e_f (world frame,
-/// varying) and the gyro bias from the attitude. a_known is an acceleration the
+/// varying) and the gyro bias from the attitude. Give it attitude fixes: with the
+/// position alone the yaw is observable only through the wind's direction, and the
+/// filter is then over-confident in yaw (docs/BENCHMARKS.md). a_known is an acceleration the
 /// caller already models (a GP residual's prediction, a drag model), so e_f holds only
 /// what is left.
 ///
@@ -99,7 +101,7 @@ struct ExternalForceEstimatorDiagnostics {
 /// the Joseph form (I - K H) P (I - K H)^T + K R K^T, expanded as
 /// P - K (P H^T)^T - (P H^T) K^T + (K L)(K L)^T with S = L L^T (the same matrix for
 /// any gain K), evaluated on the lower triangle and mirrored, so that P is exactly
-/// symmetric after every call (about 1 700 multiply-adds). The odometry blocks
+/// symmetric after every call (about 2 000 multiply-adds). The odometry blocks
 /// (position, attitude, velocity; independent)
 /// are fused one after the other, which equals the joint update; their NIS values add
 /// up to the joint NIS.
@@ -152,6 +154,7 @@ class ExternalForceEstimator {
   /// Ok while the filter is initialised and healthy; kNumericalError with the reason
   /// once diverged; kInvalidArgument when not initialised.
   Check health() const;
+  /// Whether initialize() has run since construction or reset().
   bool initialized() const { return initialized_; }
   double time() const { return t_; }  ///< Time of the estimate [s].
 
@@ -177,7 +180,9 @@ class ExternalForceEstimator {
   const Covariance& covariance() const { return P_; }
   /// The actual rotor thrusts the lag model predicts now [N].
   const Thrusts& thrustEstimate() const { return thrust_; }
+  /// Counters and the last innovations (reset by initialize()).
   const ExternalForceEstimatorDiagnostics& diagnostics() const { return diag_; }
+  /// The options the estimator was built with.
   const ExternalForceEstimatorOptions& options() const { return opts_; }
 
  private:
