@@ -58,8 +58,9 @@ struct ExternalForceEstimatorDiagnostics {
 /// ESKF and not a sliding-window optimiser as in VID-Fusion: the dynamics here are
 /// mildly non-linear at 200 Hz and up, an 18-state filter costs a few microseconds per
 /// sample with no allocation, and the MPC needs one estimate per period with its
-/// covariance, not a smoothed history. An unscented filter would buy nothing at these
-/// rates for 3-4x the cost.
+/// covariance, not a smoothed history. An unscented filter was not tried: over one
+/// 5 ms interval the linearisation error is far below the noise, and sigma points
+/// would cost 37 propagations per sample.
 ///
 /// **Models** (continuous time, g_W = [0, 0, -g]):
 ///
@@ -81,9 +82,13 @@ struct ExternalForceEstimatorDiagnostics {
 /// separates the accelerometer bias (body frame, constant) from e_f (world frame,
 /// varying) and the gyro bias from the attitude. Give it attitude fixes: with the
 /// position alone the yaw is observable only through the wind's direction, and the
-/// filter is then over-confident in yaw (docs/BENCHMARKS.md). a_known is an acceleration the
-/// caller already models (a GP residual's prediction, a drag model), so e_f holds only
-/// what is left.
+/// filter is then over-confident in yaw (docs/BENCHMARKS.md). a_known is an
+/// acceleration the caller already models (a GP residual's prediction, a drag model),
+/// so e_f holds only what is left.
+///
+/// e_f is the *instantaneous* model error: with the default walk it follows the wind's
+/// 20 Hz noise within one 5 ms sample. A caller predicting over a long horizon (the
+/// MPC's 1 s) may prefer its low-pass mean; docs/BENCHMARKS.md measures both.
 ///
 /// **Thrust.** The vehicle's rotors follow the command with a first-order lag (sim/
 /// Plant: 30 ms), so the commanded thrust is not the actual one during every change
@@ -102,9 +107,9 @@ struct ExternalForceEstimatorDiagnostics {
 /// P - K (P H^T)^T - (P H^T) K^T + (K L)(K L)^T with S = L L^T (the same matrix for
 /// any gain K), evaluated on the lower triangle and mirrored, so that P is exactly
 /// symmetric after every call (about 2 000 multiply-adds). The odometry blocks
-/// (position, attitude, velocity; independent)
-/// are fused one after the other, which equals the joint update; their NIS values add
-/// up to the joint NIS.
+/// (position, attitude, velocity; independent) are fused one after the other, which
+/// equals the joint update; their NIS values add up to the joint NIS. The reset
+/// Jacobian of the attitude injection (I - [dtheta/2]x) is taken as the identity.
 ///
 /// **Contracts.** Every call that takes data checks it first: non-finite values, a
 /// zero quaternion, a non-increasing IMU time or an interval above max_imu_dt, a
