@@ -116,6 +116,22 @@ void routeReference(const Route& route, double t0, int n, double dt, const Vec3&
   }
 }
 
+/// The altitude band every route stays in [m]. Every vehicle knows its height above
+/// the ground (an altimeter or the estimator), and the camera, looking ahead, sees the
+/// ground only from a few metres on: a route diving towards it runs through space the
+/// inflation knows nothing of (seed 1, wind -1,2,0: 0.22 m above the floor at 3 m/s).
+/// The top keeps clear of the map window's ceiling (4.5 m).
+constexpr double kFloor = 0.6, kCeiling = 4.0;
+
+/// True when every sample of the route (every 0.02 s) lies in [kFloor, kCeiling].
+bool withinAltitudeBand(const Route& route) {
+  for (double t = 0.0; t <= route.duration() + 0.02; t += 0.02) {
+    const double z = route.sample(t).p.z();
+    if (z < kFloor || z > kCeiling) return false;
+  }
+  return true;
+}
+
 /// A free point near `p` in the map's window (rings of growing radius), or p itself.
 Vec3 freeGoalNear(const VoxelMap& map, const Vec3& p) {
   if (map.isFree(p, true)) return p;
@@ -167,7 +183,8 @@ bool localGoal(const VoxelMap& map, GridAstar<VoxelMap>& grid, const UnknownClea
       const Vec3& q = path->points[i];
       along += (q - path->points[i - 1]).norm();
       const double from_vehicle = (q - p).norm();
-      if (along <= 6.0 && map.isFree(q, false) && (!unknown || unknown->isClearAt(map, q, from_vehicle))) {
+      if (along <= 6.0 && map.isFree(q, false) && q.z() >= kFloor + 0.1 && q.z() <= kCeiling - 0.1 &&
+          (!unknown || unknown->isClearAt(map, q, from_vehicle))) {
         *out = q;
       } else if (along <= 6.0 && from_vehicle < kBlind) {
         continue;
@@ -459,6 +476,9 @@ int main(int argc, char** argv) {
           if (uc && have_goal && search.ok() && !uc->routeIsClear(layer->map, search.route, 0.0)) {
             search.status = Status::kInfeasible;
             near_unknown = true;
+          }
+          if (have_goal && search.ok() && !withinAltitudeBand(search.route)) {
+            search.status = Status::kOutOfBounds;
           }
           if (have_goal && search.ok()) {
             if (!uc) ++relaxed;
