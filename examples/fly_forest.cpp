@@ -40,6 +40,7 @@
 #include <vector>
 
 #include "kinojgm/kinojgm.hpp"
+#include "kinojgm/local/altitude_band.hpp"
 #include "kinojgm/local/escape.hpp"
 #include "kinojgm/local/unknown_clearance.hpp"
 
@@ -116,21 +117,10 @@ void routeReference(const Route& route, double t0, int n, double dt, const Vec3&
   }
 }
 
-/// The altitude band every route stays in [m]. Every vehicle knows its height above
-/// the ground (an altimeter or the estimator), and the camera, looking ahead, sees the
-/// ground only from a few metres on: a route diving towards it runs through space the
-/// inflation knows nothing of (seed 1, wind -1,2,0: 0.22 m above the floor at 3 m/s).
-/// The top keeps clear of the map window's ceiling (4.5 m).
+/// The altitude band every route and local goal stays in [m] (the planners run on an
+/// AltitudeBandMap view, see local/altitude_band.hpp for why); the top keeps clear of
+/// the map window's 4.5 m ceiling.
 constexpr double kFloor = 0.6, kCeiling = 4.0;
-
-/// True when every sample of the route (every 0.02 s) lies in [kFloor, kCeiling].
-bool withinAltitudeBand(const Route& route) {
-  for (double t = 0.0; t <= route.duration() + 0.02; t += 0.02) {
-    const double z = route.sample(t).p.z();
-    if (z < kFloor || z > kCeiling) return false;
-  }
-  return true;
-}
 
 /// A free point near `p` in the map's window (rings of growing radius), or p itself.
 Vec3 freeGoalNear(const VoxelMap& map, const Vec3& p) {
@@ -154,7 +144,7 @@ Vec3 freeGoalNear(const VoxelMap& map, const Vec3& p) {
 /// search targets the goal if it lies within 8.5 m, else the point 8.5 m towards it;
 /// when that target is enclosed it tries directions turned by up to +-120 deg.
 /// Returns false when nothing is reachable.
-bool localGoal(const VoxelMap& map, GridAstar<VoxelMap>& grid, const UnknownClearance* unknown, const Vec3& p,
+bool localGoal(const VoxelMap& map, GridAstar<AltitudeBandMap<VoxelMap>>& grid, const UnknownClearance* unknown, const Vec3& p,
                const Vec3& goal, GridPath* path, Vec3* out, Vec3* look) {
   Vec3 d = goal - p;
   d.z() = 0.0;
@@ -183,8 +173,7 @@ bool localGoal(const VoxelMap& map, GridAstar<VoxelMap>& grid, const UnknownClea
       const Vec3& q = path->points[i];
       along += (q - path->points[i - 1]).norm();
       const double from_vehicle = (q - p).norm();
-      if (along <= 6.0 && map.isFree(q, false) && q.z() >= kFloor + 0.1 && q.z() <= kCeiling - 0.1 &&
-          (!unknown || unknown->isClearAt(map, q, from_vehicle))) {
+      if (along <= 6.0 && map.isFree(q, false) && (!unknown || unknown->isClearAt(map, q, from_vehicle))) {
         *out = q;
       } else if (along <= 6.0 && from_vehicle < kBlind) {
         continue;
@@ -265,7 +254,7 @@ double freeDistance(const VoxelMap& map, const Route& route, double t0) {
 /// differ in their inflation only.
 struct PlanningLayer {
   PlanningLayer(double inflation, const SearchParams& sp, const GridAstarParams& gap)
-      : map(params(inflation)), planner(map, sp), grid(map, gap) {}
+      : map(params(inflation)), band(map, kFloor, kCeiling), planner(band, sp), grid(band, gap) {}
   PlanningLayer(const PlanningLayer&) = delete;  // the planners point at `map`
   PlanningLayer& operator=(const PlanningLayer&) = delete;
   static VoxelMapParams params(double inflation) {
@@ -274,8 +263,9 @@ struct PlanningLayer {
     return mp;
   }
   VoxelMap map;
-  KinoJss<VoxelMap> planner;
-  GridAstar<VoxelMap> grid;
+  AltitudeBandMap<VoxelMap> band;  ///< What the planners see: the map within [kFloor, kCeiling].
+  KinoJss<AltitudeBandMap<VoxelMap>> planner;
+  GridAstar<AltitudeBandMap<VoxelMap>> grid;
 };
 
 /// Identification flight: the NMPC tracks a lemniscate (peak ~3 m/s) in still air and
@@ -476,9 +466,6 @@ int main(int argc, char** argv) {
           if (uc && have_goal && search.ok() && !uc->routeIsClear(layer->map, search.route, 0.0)) {
             search.status = Status::kInfeasible;
             near_unknown = true;
-          }
-          if (have_goal && search.ok() && !withinAltitudeBand(search.route)) {
-            search.status = Status::kOutOfBounds;
           }
           if (have_goal && search.ok()) {
             if (!uc) ++relaxed;

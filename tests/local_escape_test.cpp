@@ -5,7 +5,9 @@
 
 #include <cmath>
 
+#include "kinojgm/local/altitude_band.hpp"
 #include "kinojgm/local/escape.hpp"
+#include "kinojgm/search/grid_astar.hpp"
 #include "kinojgm/local/unknown_clearance.hpp"
 #include "kinojgm/map/voxel_map.hpp"
 #include "kinojgm/world/obstacle_world.hpp"
@@ -144,6 +146,50 @@ TEST(UnknownClearance, RampsTheRadiusDownNearTheVehicleAndChecksRoutes) {
   r.append(seg);
   EXPECT_FALSE(uc.routeIsClear(s.map, r, 0.0));
   EXPECT_TRUE(uc.routeIsClear(s.map, r, 1.45)) << "from t = 1.45 s the voxel is within 0.1 m of the vehicle";
+}
+
+}  // namespace
+}  // namespace kinojgm
+
+namespace kinojgm {
+namespace {
+
+TEST(AltitudeBandMap, IsFreeOnlyInsideTheBandAndItsBlockQueryAgreesWithItsVoxelQuery) {
+  Trunk s;
+  const AltitudeBandMap<VoxelMap> band(s.map, 0.6, 4.0);
+  static_assert(IsSearchMap<AltitudeBandMap<VoxelMap>>::value, "a search map");
+  static_assert(detail::HasVoxelQuery<AltitudeBandMap<VoxelMap>>::value &&
+                    detail::HasBlockQuery<AltitudeBandMap<VoxelMap>>::value &&
+                    detail::HasWindow<AltitudeBandMap<VoxelMap>>::value,
+                "forwards VoxelMap's fast queries");
+  EXPECT_TRUE(band.isFree(Vec3(3.05, 3.05, 2.05), false));
+  EXPECT_FALSE(band.isFree(Vec3(3.05, 3.05, 0.45), false)) << "below the band";
+  EXPECT_FALSE(band.isFree(Vec3(3.05, 3.05, 4.15), false)) << "above the band";
+  EXPECT_TRUE(s.map.isFree(Vec3(3.05, 3.05, 4.15), false)) << "while the map itself is free there";
+  // Brute force over blocks straddling both band edges.
+  for (const int z0 : {2, 4, 5, 38, 39, 40}) {
+    const Vec3i first(28, 28, z0);
+    const std::uint64_t mask = band.freeBlockMask(first, 4, false);
+    for (int z = 0; z < 4; ++z)
+      for (int y = 0; y < 4; ++y)
+        for (int x = 0; x < 4; ++x) {
+          const bool bit = (mask >> (x + 4 * y + 16 * z)) & 1u;
+          EXPECT_EQ(bit, band.isFree(Vec3i(first + Vec3i(x, y, z)), false)) << z0 << " " << x << y << z;
+        }
+  }
+}
+
+TEST(AltitudeBandMap, AGridPathOnTheViewStaysInsideTheBand) {
+  Trunk s;
+  const AltitudeBandMap<VoxelMap> band(s.map, 0.6, 4.0);
+  GridAstar<AltitudeBandMap<VoxelMap>> grid(band);
+  const GridPath path = grid.search(Vec3(-3.0, 0.05, 1.0), Vec3(3.0, 0.05, 1.0));
+  ASSERT_EQ(path.status, Status::kOk) << path.message;
+  for (const Vec3& q : path.points) {
+    EXPECT_GE(q.z(), 0.6);
+    EXPECT_LE(q.z(), 4.0);
+    EXPECT_GT(s.world.distance(q), 0.25);
+  }
 }
 
 }  // namespace
