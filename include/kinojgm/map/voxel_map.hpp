@@ -239,6 +239,13 @@ class BasicVoxelMap {
   /// for an invalid box.
   template <class F>
   void forEachOccupied(const Aabb& box, F&& f) const;
+  /// Calls f(const Vec3i& idx, CellState s) for every voxel idx of the window with
+  /// lo <= idx < hi per axis (global indices), x fastest, then y, then z; s is never
+  /// kOutOfWindow. Voxels of the range outside the window are skipped. For callers
+  /// that need every state of a box at once (the corridor decomposer reads Unknown as
+  /// an obstacle on request). Cost O(voxels of [lo, hi) ∩ window), no allocation.
+  template <class F>
+  void forEachVoxel(const Vec3i& lo, const Vec3i& hi, F&& f) const;
   /// Replaces *out by the centres forEachOccupied() visits (reusing its storage);
   /// returns their number.
   std::size_t occupiedCentres(const Aabb& box, PointCloud* out) const;
