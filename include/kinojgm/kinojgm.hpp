@@ -3,6 +3,7 @@
 /// Umbrella header: all of kinojgm.
 
 #include "kinojgm/core.hpp"
+#include "kinojgm/corridor.hpp"
 #include "kinojgm/gp.hpp"
 #include "kinojgm/io.hpp"
 #include "kinojgm/map.hpp"

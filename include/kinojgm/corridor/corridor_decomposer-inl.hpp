@@ -1,0 +1,558 @@
+#pragma once
+// Implementation of CorridorDecomposer (see corridor_decomposer.hpp).
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+#include <string>
+#include <utility>
+
+#include "kinojgm/core/timing.hpp"
+#include "kinojgm/corridor/detail/small_lp.hpp"
+#include "kinojgm/map/occupancy.hpp"
+#include "kinojgm/map/voxel_map_params.hpp"
+
+namespace kinojgm {
+namespace detail {
+
+/// Closest point of the segment [p0, p1] to the box [lo, hi]: the parameter t in [0, 1]
+/// of the segment point (golden-section search on the convex squared distance).
+inline double closestSegmentParamToBox(const Vec3& p0, const Vec3& p1, const Vec3& lo, const Vec3& hi) {
+  auto f = [&](double t) {
+    const Vec3 p = p0 + t * (p1 - p0);
+    return (p - p.cwiseMax(lo).cwiseMin(hi)).squaredNorm();
+  };
+  constexpr double kG = 0.6180339887498949;
+  double a = 0.0, b = 1.0;
+  double x1 = b - kG * (b - a), x2 = a + kG * (b - a);
+  double f1 = f(x1), f2 = f(x2);
+  for (int it = 0; it < 60; ++it) {
+    if (f1 <= f2) {
+      b = x2;
+      x2 = x1;
+      f2 = f1;
+      x1 = b - kG * (b - a);
+      f1 = f(x1);
+    } else {
+      a = x1;
+      x1 = x2;
+      f1 = f2;
+      x2 = a + kG * (b - a);
+      f2 = f(x2);
+    }
+  }
+  double t = 0.5 * (a + b);
+  // The ends, in case the minimum sits there (a flat valley).
+  if (f(0.0) <= f(t)) t = 0.0;
+  if (f(1.0) < f(t)) t = 1.0;
+  return t;
+}
+
+/// Distance from p to the segment [a, b].
+inline double pointSegmentDistance(const Vec3& p, const Vec3& a, const Vec3& b) {
+  const Vec3 ab = b - a;
+  const double l2 = ab.squaredNorm();
+  const double t = l2 > 0.0 ? std::clamp((p - a).dot(ab) / l2, 0.0, 1.0) : 0.0;
+  return (p - (a + t * ab)).norm();
+}
+
+}  // namespace detail
+
+template <class Map>
+CorridorDecomposer<Map>::CorridorDecomposer(const CorridorOptions& options) : options_(options) {
+  const Check c = options_.validate();
+  if (!c) throw std::invalid_argument(c.message());
+  samples_.reserve(4096);
+  times_.reserve(4096);
+  grid_.reserve(1u << 16);
+  obs_c_.reserve(8192);
+  obs_q_.reserve(8192);
+  obs_d_.reserve(8192);
+  active_.reserve(8192);
+  message_.reserve(256);
+}
+
+template <class Map>
+Status CorridorDecomposer<Map>::fail(Status s, std::string msg) {
+  message_ = std::move(msg);
+  return s;
+}
+
+template <class Map>
+Status CorridorDecomposer<Map>::finish(Status s, Corridor* out) {
+  // Failures other than the budgets leave no polytope behind; kOk, kTimeout and
+  // kMaxIterations keep the ones made (decomposeSamples() trimmed the rest).
+  if (s != Status::kOk && s != Status::kTimeout && s != Status::kMaxIterations) {
+    out->polytopes.clear();
+    out->t_begin.clear();
+    out->t_end.clear();
+  }
+  return s;
+}
+
+// ------------------------------------------------------------------ entry points
+
+template <class Map>
+Status CorridorDecomposer<Map>::decompose(const Route& route, const Map& map, Corridor* out) {
+  const Stopwatch watch;
+  stats_ = CorridorStats{};
+  message_.clear();
+  if (out == nullptr) return fail(Status::kInvalidArgument, "CorridorDecomposer: null output");
+  // The polytopes are overwritten in place (their storage reused), see decomposeSamples().
+  out->t_begin.clear();
+  out->t_end.clear();
+  if (route.empty() || !(route.duration() > 0.0))
+    return finish(fail(Status::kInvalidArgument, "CorridorDecomposer: empty route"), out);
+  samples_.clear();
+  times_.clear();
+  if (!route.startPosition().allFinite())
+    return finish(fail(Status::kInvalidArgument, "CorridorDecomposer: non-finite route start"), out);
+  samples_.push_back(route.startPosition());
+  times_.push_back(0.0);
+  constexpr std::size_t kMaxSamples = 10000000;
+  for (std::size_t k = 0; k < route.size(); ++k) {
+    const RouteSegment& seg = route.segments()[k];
+    const double vmax = maxSpeed(seg);
+    const double len = vmax * seg.duration;
+    if (!std::isfinite(len) || !seg.p0.allFinite())
+      return finish(fail(Status::kInvalidArgument, "CorridorDecomposer: non-finite route segment " + std::to_string(k)), out);
+    const double steps = std::ceil(len / options_.sample_spacing);
+    if (samples_.size() + steps > kMaxSamples)
+      return finish(fail(Status::kInvalidArgument, "CorridorDecomposer: route too long for sample_spacing"), out);
+    const int n = std::max(1, static_cast<int>(steps));
+    const double t0 = route.segmentStartTime(k);
+    for (int i = 1; i <= n; ++i) {
+      const double t = seg.duration * i / n;
+      const Vec3 p = seg.position(t);
+      if ((p - samples_.back()).squaredNorm() <= 1e-18) continue;  // at rest: nothing new
+      samples_.push_back(p);
+      times_.push_back(t0 + t);
+    }
+  }
+  const Status s = decomposeSamples(map, out);
+  if (s == Status::kOk && !out->t_end.empty()) out->t_end.back() = route.duration();
+  stats_.time_s = watch.seconds();
+  return finish(s, out);
+}
+
+template <class Map>
+Status CorridorDecomposer<Map>::decompose(const std::vector<Vec3>& polyline, const Map& map, Corridor* out) {
+  const Stopwatch watch;
+  stats_ = CorridorStats{};
+  message_.clear();
+  if (out == nullptr) return fail(Status::kInvalidArgument, "CorridorDecomposer: null output");
+  out->t_begin.clear();
+  out->t_end.clear();
+  samples_.clear();
+  times_.clear();
+  if (polyline.empty()) return finish(fail(Status::kInvalidArgument, "CorridorDecomposer: empty polyline"), out);
+  double arc = 0.0;
+  for (std::size_t k = 0; k < polyline.size(); ++k) {
+    const Vec3& p = polyline[k];
+    if (!p.allFinite())
+      return finish(fail(Status::kInvalidArgument, "CorridorDecomposer: non-finite polyline point " + std::to_string(k)), out);
+    if (samples_.empty()) {
+      samples_.push_back(p);
+      times_.push_back(0.0);
+      continue;
+    }
+    const Vec3 a = samples_.back();
+    const double len = (p - a).norm();
+    if (len <= 1e-9) continue;  // duplicate point
+    const int n = std::max(1, static_cast<int>(std::ceil(len / options_.sample_spacing)));
+    for (int i = 1; i <= n; ++i) {
+      samples_.push_back(i == n ? p : Vec3(a + (p - a) * (static_cast<double>(i) / n)));
+      times_.push_back(arc + len * i / n);
+    }
+    arc += len;
+  }
+  const Status s = decomposeSamples(map, out);
+  stats_.time_s = watch.seconds();
+  return finish(s, out);
+}
+
+template <class Map>
+Status CorridorDecomposer<Map>::decomposeSegment(const Vec3& p0, const Vec3& p1, const Map& map, Polytope* out) {
+  const Stopwatch watch;
+  stats_ = CorridorStats{};
+  message_.clear();
+  if (out == nullptr) return fail(Status::kInvalidArgument, "CorridorDecomposer: null output");
+  if (!p0.allFinite() || !p1.allFinite())
+    return fail(Status::kInvalidArgument, "CorridorDecomposer: non-finite segment end");
+  samples_.clear();
+  times_.clear();
+  samples_.push_back(p0);
+  samples_.push_back(p1);
+  Status s = checkSamples(map);
+  if (s == Status::kOk) s = build(map, p0, p1, 0, out);
+  if (s == Status::kOk) {
+    stats_.polytopes = 1;
+    stats_.faces = static_cast<std::size_t>(out->numFaces());
+  }
+  stats_.time_s = watch.seconds();
+  return s;
+}
+
+// ------------------------------------------------------------------ the path
+
+template <class Map>
+Status CorridorDecomposer<Map>::checkSamples(const Map& map) {
+  for (std::size_t k = 0; k < samples_.size(); ++k) {
+    const CellState st = map.state(samples_[k]);
+    if (st == CellState::kOutOfWindow)
+      return fail(Status::kOutOfBounds,
+                  "CorridorDecomposer: path point " + std::to_string(k) + " lies outside the map window");
+    const bool blocked = st == CellState::kOccupied || (options_.unknown_is_obstacle && st == CellState::kUnknown);
+    if (blocked && k == 0)
+      return fail(Status::kStartInCollision, "CorridorDecomposer: the first path point is in an obstacle voxel");
+    if (blocked)
+      return fail(Status::kInfeasible,
+                  "CorridorDecomposer: path point " + std::to_string(k) + " is in an obstacle voxel");
+  }
+  return Status::kOk;
+}
+
+template <class Map>
+std::size_t CorridorDecomposer<Map>::greedyEnd(std::size_t s) const {
+  const std::size_t n = samples_.size();
+  std::size_t e = s + 1;
+  while (e + 1 < n) {
+    const std::size_t c = e + 1;
+    if ((samples_[c] - samples_[s]).norm() > options_.max_segment_length) break;
+    bool follows = true;
+    for (std::size_t k = s + 1; k < c && follows; ++k)
+      follows = detail::pointSegmentDistance(samples_[k], samples_[s], samples_[c]) <= options_.max_chord_deviation;
+    if (!follows) break;
+    e = c;
+  }
+  return e;
+}
+
+template <class Map>
+Status CorridorDecomposer<Map>::decomposeSamples(const Map& map, Corridor* out) {
+  const Deadline deadline(options_.time_budget);
+  stats_.samples = samples_.size();
+  if (samples_.size() < 2) return fail(Status::kInvalidArgument, "CorridorDecomposer: zero-length path");
+  Status s = checkSamples(map);
+  if (s != Status::kOk) return s;
+  std::vector<Polytope>& polys = out->polytopes;
+  // Polytopes are written over the previous call's (Eigen keeps a matrix's storage
+  // when its size does not change), then the vector is trimmed.
+  std::size_t count = 0;
+  std::size_t first = 0;
+  const std::size_t n = samples_.size();
+  while (first + 1 < n) {
+    if (deadline.expired()) {
+      s = fail(Status::kTimeout,
+               "CorridorDecomposer: time budget exhausted after " + std::to_string(count) + " polytopes");
+      break;
+    }
+    if (count >= options_.max_polytopes) {
+      s = fail(Status::kMaxIterations, "CorridorDecomposer: max_polytopes reached");
+      break;
+    }
+    if (polys.size() <= count) polys.emplace_back();
+    Polytope& poly = polys[count];
+    std::size_t last = greedyEnd(first);
+    for (;;) {
+      s = build(map, samples_[first], samples_[last], count, &poly);
+      if (s != Status::kOk) break;
+      bool inside = true;
+      for (std::size_t k = first + 1; k < last && inside; ++k) inside = poly.contains(samples_[k]);
+      if (inside) break;
+      if (last - first <= 1) {
+        s = fail(Status::kInfeasible,
+                 "CorridorDecomposer: segment " + std::to_string(count) + " does not contain its samples");
+        break;
+      }
+      last = first + (last - first) / 2;
+      ++stats_.splits;
+    }
+    if (s != Status::kOk) {
+      message_ += " (route interval [" + std::to_string(times_[first]) + ", " + std::to_string(times_[last]) + "])";
+      break;
+    }
+    out->t_begin.push_back(times_[first]);
+    out->t_end.push_back(times_[last]);
+    stats_.faces += static_cast<std::size_t>(poly.numFaces());
+    ++count;
+    first = last;
+  }
+  polys.resize(count);
+  stats_.polytopes = count;
+  return s;
+}
+
+// ------------------------------------------------------------------ one polytope
+
+template <class Map>
+Status CorridorDecomposer<Map>::build(const Map& map, const Vec3& p0, const Vec3& p1, std::size_t segment,
+                                      Polytope* out) {
+  res_ = map.resolution();
+  const Aabb window = map.window();
+  Vec3 half = options_.box_half_size;
+  for (int attempt = 0; attempt <= options_.max_box_shrinks; ++attempt) {
+    Aabb box{p0.cwiseMin(p1) - half, p0.cwiseMax(p1) + half};
+    box.min = box.min.cwiseMax(window.min);
+    box.max = box.max.cwiseMin(window.max);
+    Status st = Status::kOk;
+    if (buildInBox(map, p0, p1, box, &st, segment)) {
+      if (st != Status::kOk) return st;
+      int k = 0;
+      for (int i = 0; i < num_faces_; ++i) k += keep_[static_cast<std::size_t>(i)];
+      out->A.resize(k, 3);
+      out->b.resize(k);
+      int r = 0;
+      for (int i = 0; i < num_faces_; ++i) {
+        if (!keep_[static_cast<std::size_t>(i)]) continue;
+        const Face& f = faces_[static_cast<std::size_t>(i)];
+        out->A.row(r) = f.n.transpose();
+        out->b[r] = f.b;
+        ++r;
+      }
+      return Status::kOk;
+    }
+    half *= 0.6;
+    ++stats_.box_shrinks;
+  }
+  return fail(Status::kInfeasible, "CorridorDecomposer: segment " + std::to_string(segment) + " needs more than " +
+                                       std::to_string(options_.max_faces) + " faces even in the smallest box");
+}
+
+template <class Map>
+bool CorridorDecomposer<Map>::gatherObstacles(const Map& map, const Aabb& box) {
+  const double res = res_, h = 0.5 * res, m = options_.margin;
+  // Voxels whose cubes reach within margin of the box (per axis).
+  Vec3i lo, hi;
+  for (int j = 0; j < 3; ++j) {
+    lo[j] = static_cast<int>(std::floor((box.min[j] - m) / res)) - 1;
+    hi[j] = static_cast<int>(std::floor((box.max[j] + m) / res)) + 2;
+  }
+  const Vec3i dims = hi - lo;
+  const std::size_t nx = static_cast<std::size_t>(dims.x()), ny = static_cast<std::size_t>(dims.y()),
+                    nz = static_cast<std::size_t>(dims.z());
+  const std::uint8_t outside = options_.unknown_is_obstacle ? 1 : 0;
+  grid_.assign(nx * ny * nz, outside);
+  const bool uio = options_.unknown_is_obstacle;
+  map.forEachVoxel(lo, hi, [&](const Vec3i& idx, CellState s) {
+    const std::size_t i =
+        (static_cast<std::size_t>(idx.z() - lo.z()) * ny + static_cast<std::size_t>(idx.y() - lo.y())) * nx +
+        static_cast<std::size_t>(idx.x() - lo.x());
+    grid_[i] = static_cast<std::uint8_t>(s == CellState::kOccupied || (uio && s == CellState::kUnknown));
+  });
+  stats_.voxels_read += nx * ny * nz;
+  obs_c_.clear();
+  const Vec3 bmin = box.min - Vec3::Constant(h + m), bmax = box.max + Vec3::Constant(h + m);
+  for (std::size_t z = 0; z < nz; ++z)
+    for (std::size_t y = 0; y < ny; ++y) {
+      const std::size_t row = (z * ny + y) * nx;
+      for (std::size_t x = 0; x < nx; ++x) {
+        const std::size_t i = row + x;
+        if (!grid_[i]) continue;
+        // Surface voxel: a face neighbour that is not an obstacle (the grid's rim
+        // counts as free: those voxels may border anything).
+        const bool surface = x == 0 || y == 0 || z == 0 || x + 1 == nx || y + 1 == ny || z + 1 == nz ||
+                             !grid_[i - 1] || !grid_[i + 1] || !grid_[i - nx] || !grid_[i + nx] ||
+                             !grid_[i - nx * ny] || !grid_[i + nx * ny];
+        if (!surface) continue;
+        const Vec3 c((lo.x() + static_cast<double>(x) + 0.5) * res, (lo.y() + static_cast<double>(y) + 0.5) * res,
+                     (lo.z() + static_cast<double>(z) + 0.5) * res);
+        // Cubes the box faces already keep margin away from.
+        if ((c.array() <= bmin.array()).any() || (c.array() >= bmax.array()).any()) continue;
+        obs_c_.push_back(c);
+      }
+    }
+  stats_.obstacle_voxels += obs_c_.size();
+  return true;
+}
+
+template <class Map>
+void CorridorDecomposer<Map>::fitEllipsoid(const Vec3& p0, const Vec3& p1) {
+  // Liu et al. 2017, Sec. III-B (FindEllipsoid): the major semi-axis a is half the
+  // segment; start from the sphere of radius a, shrink the second axis b until the
+  // nearest obstacle point inside is on the boundary (turning the second axis towards
+  // it), then the third axis c over the points still inside (a, b, a).
+  ell_d_ = 0.5 * (p0 + p1);
+  const double len = (p1 - p0).norm();
+  const double a = std::max(0.5 * len, 1e-3);
+  Vec3 u = len > 1e-12 ? Vec3((p1 - p0) / len) : Vec3::UnitX();
+  Vec3 v = std::abs(u.z()) < 0.9 ? u.cross(Vec3::UnitZ()).normalized() : u.cross(Vec3::UnitX()).normalized();
+  Vec3 w = u.cross(v);
+  double b = a;
+  double best_y = 0.0, best_z = 0.0;
+  bool found = false;
+  for (const Vec3& q : obs_q_) {
+    const Vec3 r = q - ell_d_;
+    const double x = r.dot(u), y = r.dot(v), z = r.dot(w);
+    const double rho2 = y * y + z * z;
+    if (x * x + rho2 >= a * a) continue;  // outside the sphere
+    const double bb = std::sqrt(rho2 / std::max(1e-12, 1.0 - x * x / (a * a)));
+    if (bb < b) {
+      b = bb;
+      best_y = y;
+      best_z = z;
+      found = true;
+    }
+  }
+  b = std::max(b, 1e-4);
+  if (found && best_y * best_y + best_z * best_z > 1e-24) {
+    const Vec3 v2 = (best_y * v + best_z * w).normalized();
+    v = v2;
+    w = u.cross(v);
+  }
+  double c = a;
+  for (const Vec3& q : obs_q_) {
+    const Vec3 r = q - ell_d_;
+    const double x = r.dot(u), y = r.dot(v), z = r.dot(w);
+    const double rest = 1.0 - x * x / (a * a) - y * y / (b * b);
+    if (rest <= 0.0 || z * z >= rest * a * a) continue;  // outside (a, b, a)
+    c = std::min(c, std::sqrt(z * z / rest));
+  }
+  c = std::max(c, 1e-4);
+  ell_R_.col(0) = u;
+  ell_R_.col(1) = v;
+  ell_R_.col(2) = w;
+  ell_axes_ = Vec3(a, b, c);
+}
+
+template <class Map>
+bool CorridorDecomposer<Map>::buildInBox(const Map& map, const Vec3& p0, const Vec3& p1, const Aabb& box,
+                                         Status* status, std::size_t segment) {
+  *status = Status::kOk;
+  const double h = 0.5 * res_, m = options_.margin, eps = options_.overlap_radius;
+  gatherObstacles(map, box);
+  // Representative obstacle points: the cube's point nearest the segment point nearest
+  // its centre, moved towards the segment by the margin (a point of the grown cube).
+  obs_q_.clear();
+  for (const Vec3& c : obs_c_) {
+    const Vec3 ab = p1 - p0;
+    const double l2 = ab.squaredNorm();
+    const double t = l2 > 0.0 ? std::clamp((c - p0).dot(ab) / l2, 0.0, 1.0) : 0.0;
+    const Vec3 s = p0 + t * ab;
+    const Vec3 q = s.cwiseMax(c - Vec3::Constant(h)).cwiseMin(c + Vec3::Constant(h));
+    const Vec3 dq = s - q;
+    const double dist = dq.norm();
+    if (dist < m + eps) {
+      *status = fail(Status::kInfeasible, "CorridorDecomposer: segment " + std::to_string(segment) +
+                                              " passes within margin + overlap_radius of an obstacle voxel");
+      return true;
+    }
+    obs_q_.push_back(q + dq * (m / dist));
+  }
+  fitEllipsoid(p0, p1);
+  const Mat3& R = ell_R_;
+  const Vec3 inv2 = ell_axes_.cwiseAbs2().cwiseInverse();
+  obs_d_.resize(obs_q_.size());
+  active_.clear();
+  for (std::size_t k = 0; k < obs_q_.size(); ++k) {
+    const Vec3 l = R.transpose() * (obs_q_[k] - ell_d_);
+    obs_d_[k] = l.cwiseAbs2().dot(inv2);
+    active_.push_back(static_cast<int>(k));
+  }
+  // The local box.
+  num_faces_ = 0;
+  for (int j = 0; j < 3; ++j) {
+    Face hiF, loF;
+    hiF.n = Vec3::Unit(j);
+    hiF.b = box.max[j];
+    hiF.witness = box.center();
+    hiF.witness[j] = box.max[j];
+    loF.n = -Vec3::Unit(j);
+    loF.b = -box.min[j];
+    loF.witness = box.center();
+    loF.witness[j] = box.min[j];
+    faces_[static_cast<std::size_t>(num_faces_++)] = hiF;
+    faces_[static_cast<std::size_t>(num_faces_++)] = loF;
+  }
+  const Mat3 M = R * ell_axes_.cwiseAbs2().asDiagonal() * R.transpose();
+  // Liu's FindPolyhedron: nearest active obstacle in the ellipsoid metric, its plane,
+  // drop what the plane excludes.
+  while (!active_.empty()) {
+    if (num_faces_ >= kMaxBuildFaces) return false;
+    std::size_t best = 0;
+    for (std::size_t k = 1; k < active_.size(); ++k)
+      if (obs_d_[static_cast<std::size_t>(active_[k])] < obs_d_[static_cast<std::size_t>(active_[best])]) best = k;
+    const std::size_t j = static_cast<std::size_t>(active_[best]);
+    const Vec3& c = obs_c_[j];
+    Vec3 n = R * inv2.cwiseProduct(R.transpose() * (obs_q_[j] - ell_d_));
+    n.normalize();
+    double bb = n.dot(c) - h * n.lpNorm<1>() - m;
+    Face f;
+    if (std::max(n.dot(p0), n.dot(p1)) > bb - eps || !n.allFinite()) {
+      // The tangent plane would cut the segment: separate the segment from the cube
+      // by their closest points instead.
+      const Vec3 lo = c - Vec3::Constant(h), hi = c + Vec3::Constant(h);
+      const double t = detail::closestSegmentParamToBox(p0, p1, lo, hi);
+      const Vec3 s = p0 + t * (p1 - p0);
+      const Vec3 y = s.cwiseMax(lo).cwiseMin(hi);
+      const double dist = (y - s).norm();
+      n = (y - s) / dist;
+      bb = n.dot(c) - h * n.lpNorm<1>() - m;
+      if (!(dist >= m + eps) || std::max(n.dot(p0), n.dot(p1)) > bb - eps + 1e-9) {
+        *status = fail(Status::kInfeasible, "CorridorDecomposer: segment " + std::to_string(segment) +
+                                                " passes within margin + overlap_radius of an obstacle voxel");
+        return true;
+      }
+      f.witness = s + n * (bb - n.dot(s));
+    } else {
+      const Vec3 Mn = M * n;
+      f.witness = ell_d_ + Mn * ((bb - n.dot(ell_d_)) / n.dot(Mn));
+    }
+    f.n = n;
+    f.b = bb;
+    faces_[static_cast<std::size_t>(num_faces_++)] = f;
+    // Drop the obstacles whose grown cube lies beyond the plane.
+    const double thr = bb + h * n.lpNorm<1>() + m;
+    std::size_t w = 0;
+    for (std::size_t k = 0; k < active_.size(); ++k) {
+      const int idx = active_[k];
+      if (static_cast<std::size_t>(idx) == j || n.dot(obs_c_[static_cast<std::size_t>(idx)]) >= thr) continue;
+      active_[w++] = idx;
+    }
+    active_.resize(w);
+  }
+  return pruneRedundant() <= options_.max_faces;
+}
+
+template <class Map>
+int CorridorDecomposer<Map>::pruneRedundant() {
+  const int n = num_faces_;
+  for (int i = 0; i < n; ++i) keep_[static_cast<std::size_t>(i)] = true;
+  int kept = n;
+  double A[detail::kSmallLpMaxRows * detail::kSmallLpStride];
+  double b[detail::kSmallLpMaxRows];
+  for (int i = 0; i < n; ++i) {
+    const Face& fi = faces_[static_cast<std::size_t>(i)];
+    bool witnessed = true;
+    for (int j = 0; j < n && witnessed; ++j) {
+      if (j == i || !keep_[static_cast<std::size_t>(j)]) continue;
+      const Face& fj = faces_[static_cast<std::size_t>(j)];
+      witnessed = fj.n.dot(fi.witness) < fj.b - 1e-9;
+    }
+    if (witnessed) continue;
+    // max n_i'x over the other faces (and n_i'x <= b_i + 1, to bound it).
+    int r = 0;
+    for (int j = 0; j < n; ++j) {
+      if (j == i || !keep_[static_cast<std::size_t>(j)]) continue;
+      const Face& fj = faces_[static_cast<std::size_t>(j)];
+      for (int q = 0; q < 3; ++q) A[r * 4 + q] = fj.n[q];
+      b[r++] = fj.b;
+    }
+    for (int q = 0; q < 3; ++q) A[r * 4 + q] = fi.n[q];
+    b[r++] = fi.b + 1.0;
+    double x[4];
+    const double c[3] = {fi.n.x(), fi.n.y(), fi.n.z()};
+    ++stats_.lp_solves;
+    const detail::SmallLpStatus st = detail::maximizeSmallLp(3, c, A, b, r, 1e4, x);
+    // (An infeasible LP cannot happen - the segment is inside every face - so the face
+    // is kept then.)
+    if (st == detail::SmallLpStatus::kOptimal && fi.n.dot(Vec3(x[0], x[1], x[2])) <= fi.b + 1e-9) {
+      keep_[static_cast<std::size_t>(i)] = false;
+      --kept;
+    }
+  }
+  return kept;
+}
+
+}  // namespace kinojgm

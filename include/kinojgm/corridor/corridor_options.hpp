@@ -1,0 +1,75 @@
+#pragma once
+/// @file
+/// CorridorOptions: what CorridorDecomposer builds and how hard it tries.
+
+#include <cstddef>
+#include <string_view>
+
+#include "kinojgm/core/result.hpp"
+#include "kinojgm/core/types.hpp"
+
+namespace kinojgm {
+
+/// Free-space decomposition methods of CorridorDecomposer.
+enum class CorridorMethod {
+  /// Liu et al., "Planning Dynamically Feasible Trajectories for Quadrotors Using Safe
+  /// Flight Corridors in 3-D Complex Environments", RA-L 2017, Sec. III: an ellipsoid
+  /// around the segment shrunk onto the nearest obstacles, then half-spaces tangent
+  /// to it at the obstacles in order of ellipsoidal distance, inside a local box.
+  kLiu = 0,
+};
+
+/// Stable name of a method ("Liu").
+constexpr std::string_view toString(CorridorMethod m) noexcept {
+  switch (m) {
+    case CorridorMethod::kLiu: return "Liu";
+  }
+  return "Unknown";
+}
+
+/// Options of CorridorDecomposer. Defaults suit the 0.1 m VoxelMap and the routes the
+/// searchers make with a 0.3 m voxel-gap inflation (their points keep >= 0.275 m
+/// from every occupied voxel's cube, more than margin + overlap_radius).
+struct CorridorOptions {
+  CorridorMethod method{CorridorMethod::kLiu};  ///< Decomposition method.
+  /// Most faces of a polytope after redundant ones are removed, >= 6 (the local box);
+  /// 16 matches MpcOptions::max_polytope_faces. A segment whose polytope needs more
+  /// is retried with a smaller box (max_box_shrinks times), then reported kInfeasible.
+  int max_faces{16};
+  /// Half-size of the local box [m] around each segment's bounding box, per axis, > 0:
+  /// the polytope lies in it (Liu et al.'s local bounding box), and only the voxels
+  /// within it plus `margin` are read.
+  Vec3 box_half_size{1.0, 1.0, 0.8};
+  /// Clearance [m] every point of a polytope keeps from every occupied voxel's cube
+  /// (the vehicle radius plus a safety margin), >= 0. The polytopes are built already
+  /// shrunk: their faces are the separating planes offset by this much.
+  double margin{0.25};
+  /// Longest straight segment a polytope is built around [m], > 0; longer stretches
+  /// are split.
+  double max_segment_length{1.0};
+  /// Largest distance of a route sample from its segment's chord [m], > 0: curved
+  /// stretches are split until their chords follow them this closely.
+  double max_chord_deviation{0.03};
+  /// Spacing of the route samples every polytope must contain [m], > 0.
+  double sample_spacing{0.05};
+  /// Radius of the ball around each segment's end points (and, by convexity, its
+  /// chord) kept inside the polytope [m], >= 0; > 0 gives consecutive polytopes an
+  /// intersection with a non-empty interior.
+  double overlap_radius{0.01};
+  /// Whether Unknown voxels are obstacles (true for a safe route that must stay in
+  /// known free space; false lets a polytope extend into unknown space).
+  bool unknown_is_obstacle{false};
+  /// How many times a segment is retried with a box shrunk by 0.6 when its polytope
+  /// needs more than max_faces faces, >= 0.
+  int max_box_shrinks{3};
+  /// Work bound: most polytopes per call, >= 1 (kMaxIterations beyond, with those made).
+  std::size_t max_polytopes{1000};
+  /// Wall-clock budget [s] per call; <= 0 means unlimited. Past it: kTimeout with the
+  /// polytopes made so far (they cover the start of the route).
+  double time_budget{0.0};
+
+  /// kInvalidArgument with the offending field for non-finite or out-of-range values.
+  Check validate() const;
+};
+
+}  // namespace kinojgm
