@@ -307,6 +307,15 @@ TEST(VoxelMapForEachVoxel, VisitsEveryWindowVoxelOfTheRangeOnceWithItsState) {
   EXPECT_TRUE(ordered);
   // Window voxels in the range: x in [o, o + 25), y in [o + 10, o + n), z in [o + 30, o + n).
   EXPECT_EQ(visits, static_cast<std::size_t>(25) * (n.y() - 10) * (n.z() - 30));
+  // The row form visits the same voxels with the same states.
+  std::size_t row_visits = 0;
+  map.forEachVoxelRow(lo, hi, [&](const Vec3i& first, int count, const VoxelMap::StateRow& row) {
+    for (int k = 0; k < count; ++k) {
+      EXPECT_EQ(row[k], map.state(Vec3i(first + Vec3i(k, 0, 0))));
+      ++row_visits;
+    }
+  });
+  EXPECT_EQ(row_visits, visits);
 }
 
 // ---------------------------------------------------------------------------
@@ -692,6 +701,62 @@ TEST(CorridorDecomposer, ASecondCallWithTheSameRouteAllocatesNothing) {
   const testing::AllocationCounter counter;
   ASSERT_EQ(dec.decompose(fc.route, map, &c), Status::kOk);
   EXPECT_EQ(counter.count(), 0);
+}
+
+// ---------------------------------------------------------------------------
+// The consumer: an MPC constrained by the corridor keeps the true plant inside it
+
+TEST(CorridorMpc, MpcWithTheForestCorridorKeepsTheTruePlantInsideThePolytopes) {
+  VoxelMap map(forestMapParams());
+  ForestCase fc;
+  std::uint64_t seed = 2;
+  while (!makeForestRoute(249, seed, &map, &fc) && seed < 8) ++seed;
+  ASSERT_LT(seed, 8u);
+  CorridorDecomposer<VoxelMap> dec{CorridorOptions{}};
+  Corridor corridor;
+  ASSERT_EQ(dec.decompose(fc.route, map, &corridor), Status::kOk) << dec.message();
+  const MpcOptions opt;
+  Mpc<> mpc(opt);
+  Plant plant;  // drag and motor lag the MPC's model lacks
+  ASSERT_TRUE(plant.reset(QuadrotorModel<>::hoverState(fc.route.startPosition())));
+  const double dt = opt.dt;
+  const int N = opt.horizon;
+  const double T = std::min(fc.route.duration(), 4.0) + 1.0;  // the first 4 s, then hold
+  std::vector<MpcReferencePoint> ref(static_cast<std::size_t>(N + 1));
+  double worst = -std::numeric_limits<double>::infinity(), worst_ref = worst;
+  int not_ok = 0;
+  for (int step = 0; step * dt < T; ++step) {
+    const double t = step * dt;
+    for (int k = 0; k <= N; ++k) {
+      const double tk = std::min(t + k * dt, T - 1.0);
+      const RouteSample r = fc.route.sample(tk);
+      ref[static_cast<std::size_t>(k)] = flatReferencePoint(r.p, tk < T - 1.0 ? r.v : Vec3::Zero(),
+                                                             tk < T - 1.0 ? r.a : Vec3::Zero(), Vec3::Zero(), 0.0, 0.0);
+      if (k >= 1) {
+        const Polytope* P = corridor.polytopeAt(tk, &r.p);
+        ASSERT_NE(P, nullptr);
+        ASSERT_TRUE(mpc.setPolytope(k, P->A, P->b));
+        worst_ref = std::max(worst_ref, P->maxViolation(r.p));
+      }
+    }
+    ASSERT_TRUE(mpc.setReference(ref));
+    const MpcSolution& sol = mpc.step(plant.state(), Vec3::Zero());
+    not_ok += sol.status != Status::kOk;
+    for (int sub = 0; sub < 10; ++sub) {
+      ASSERT_TRUE(plant.step(sol.u0, Vec3::Zero(), dt / 10));
+      const Vec3 p = plant.position();
+      const double ts = std::min(t + (sub + 1) * dt / 10, T - 1.0);
+      const Polytope* P = corridor.polytopeAt(ts, &p);
+      worst = std::max(worst, P->maxViolation(p));
+      // Inside within the MPC's stated 0.10 m, so at least 0.15 m from every trunk.
+      EXPECT_FALSE(fc.world.collides(p, 0.15)) << "t = " << ts;
+    }
+  }
+  EXPECT_LE(worst_ref, 0.0);  // the reference itself is inside (the corridor contract)
+  EXPECT_EQ(not_ok, 0);
+  EXPECT_LT(worst, 0.10);  // Mpc's stated margin for the default plant (mpc.hpp)
+  std::printf("[ info ] MPC in a %zu-polytope forest corridor: largest excursion outside %.4f m\n", corridor.size(),
+              worst);
 }
 
 }  // namespace

@@ -67,6 +67,7 @@ CorridorDecomposer<Map>::CorridorDecomposer(const CorridorOptions& options) : op
   times_.reserve(4096);
   grid_.reserve(1u << 16);
   obs_c_.reserve(8192);
+  surf_.reserve(16384);
   obs_q_.reserve(8192);
   obs_d_.reserve(8192);
   active_.reserve(8192);
@@ -185,6 +186,8 @@ Status CorridorDecomposer<Map>::decomposeSegment(const Vec3& p0, const Vec3& p1,
   samples_.push_back(p0);
   samples_.push_back(p1);
   Status s = checkSamples(map);
+  cache_valid_ = false;
+  ahead_from_ = samples_.size();  // nothing ahead
   if (s == Status::kOk) s = build(map, p0, p1, 0, out);
   if (s == Status::kOk) {
     stats_.polytopes = 1;
@@ -233,6 +236,7 @@ template <class Map>
 Status CorridorDecomposer<Map>::decomposeSamples(const Map& map, Corridor* out) {
   const Deadline deadline(options_.time_budget);
   stats_.samples = samples_.size();
+  cache_valid_ = false;  // the map may have changed since the last call
   if (samples_.size() < 2) return fail(Status::kInvalidArgument, "CorridorDecomposer: zero-length path");
   Status s = checkSamples(map);
   if (s != Status::kOk) return s;
@@ -255,6 +259,7 @@ Status CorridorDecomposer<Map>::decomposeSamples(const Map& map, Corridor* out) 
     if (polys.size() <= count) polys.emplace_back();
     Polytope& poly = polys[count];
     std::size_t last = greedyEnd(first);
+    ahead_from_ = last;
     for (;;) {
       s = build(map, samples_[first], samples_[last], count, &poly);
       if (s != Status::kOk) break;
@@ -323,46 +328,88 @@ Status CorridorDecomposer<Map>::build(const Map& map, const Vec3& p0, const Vec3
 template <class Map>
 bool CorridorDecomposer<Map>::gatherObstacles(const Map& map, const Aabb& box) {
   const double res = res_, h = 0.5 * res, m = options_.margin;
-  // Voxels whose cubes reach within margin of the box (per axis).
-  Vec3i lo, hi;
-  for (int j = 0; j < 3; ++j) {
-    lo[j] = static_cast<int>(std::floor((box.min[j] - m) / res)) - 1;
-    hi[j] = static_cast<int>(std::floor((box.max[j] + m) / res)) + 2;
+  // Voxels whose cubes reach within margin of the box (per axis), with one voxel
+  // more on each side for rounding.
+  auto rangeOf = [&](const Vec3& bmin, const Vec3& bmax, Vec3i* lo, Vec3i* hi) {
+    for (int j = 0; j < 3; ++j) {
+      (*lo)[j] = static_cast<int>(std::floor((bmin[j] - m) / res)) - 1;
+      (*hi)[j] = static_cast<int>(std::floor((bmax[j] + m) / res)) + 2;
+    }
+  };
+  auto volume = [](const Vec3i& lo, const Vec3i& hi) {
+    return static_cast<double>(hi.x() - lo.x()) * (hi.y() - lo.y()) * (hi.z() - lo.z());
+  };
+  Vec3i need_lo, need_hi;
+  rangeOf(box.min, box.max, &need_lo, &need_hi);
+  const bool hit = cache_valid_ && (need_lo.array() >= cache_lo_.array()).all() &&
+                   (need_hi.array() <= cache_hi_.array()).all();
+  if (!hit) {
+    // Read the map once for this segment and, as far as the grid stays within three
+    // times this segment's volume, for the boxes of the path samples ahead:
+    // consecutive boxes overlap, and reading the map (cache misses in a 9 MB window)
+    // is the dominant cost otherwise.
+    Vec3i lo = need_lo, hi = need_hi;
+    const double budget = 3.0 * volume(need_lo, need_hi);
+    const Aabb window = map.window();
+    for (std::size_t k = ahead_from_; k < samples_.size(); ++k) {
+      const Vec3& p = samples_[k];
+      Vec3i plo, phi;
+      rangeOf((p - options_.box_half_size).cwiseMax(window.min), (p + options_.box_half_size).cwiseMin(window.max),
+              &plo, &phi);
+      const Vec3i ulo = lo.cwiseMin(plo), uhi = hi.cwiseMax(phi);
+      if (volume(ulo, uhi) > budget) break;
+      lo = ulo;
+      hi = uhi;
+    }
+    const Vec3i dims = hi - lo;
+    const std::size_t nx = static_cast<std::size_t>(dims.x()), ny = static_cast<std::size_t>(dims.y()),
+                      nz = static_cast<std::size_t>(dims.z());
+    const bool uio = options_.unknown_is_obstacle;
+    // Out of the window: unknown.
+    grid_.assign(nx * ny * nz, static_cast<std::uint8_t>(uio));
+    map.forEachVoxelRow(lo, hi, [&](const Vec3i& first, int count, const auto& row) {
+      std::uint8_t* dst =
+          grid_.data() +
+          (static_cast<std::size_t>(first.z() - lo.z()) * ny + static_cast<std::size_t>(first.y() - lo.y())) * nx +
+          static_cast<std::size_t>(first.x() - lo.x());
+      if (uio) {
+        for (int k = 0; k < count; ++k) {
+          const CellState s = row[k];
+          dst[k] = static_cast<std::uint8_t>(s == CellState::kOccupied || s == CellState::kUnknown);
+        }
+      } else {
+        for (int k = 0; k < count; ++k) dst[k] = static_cast<std::uint8_t>(row[k] == CellState::kOccupied);
+      }
+    });
+    stats_.voxels_read += nx * ny * nz;
+    surf_.clear();
+    for (std::size_t z = 0; z < nz; ++z)
+      for (std::size_t y = 0; y < ny; ++y) {
+        const std::size_t row = (z * ny + y) * nx;
+        for (std::size_t x = 0; x < nx; ++x) {
+          const std::size_t i = row + x;
+          if (!grid_[i]) continue;
+          // Surface voxel: a face neighbour that is not an obstacle (the grid's rim
+          // counts as surface: those voxels may border anything).
+          const bool surface = x == 0 || y == 0 || z == 0 || x + 1 == nx || y + 1 == ny || z + 1 == nz ||
+                               !grid_[i - 1] || !grid_[i + 1] || !grid_[i - nx] || !grid_[i + nx] ||
+                               !grid_[i - nx * ny] || !grid_[i + nx * ny];
+          if (!surface) continue;
+          surf_.emplace_back((lo.x() + static_cast<double>(x) + 0.5) * res,
+                             (lo.y() + static_cast<double>(y) + 0.5) * res,
+                             (lo.z() + static_cast<double>(z) + 0.5) * res);
+        }
+      }
+    cache_lo_ = lo;
+    cache_hi_ = hi;
+    cache_valid_ = true;
   }
-  const Vec3i dims = hi - lo;
-  const std::size_t nx = static_cast<std::size_t>(dims.x()), ny = static_cast<std::size_t>(dims.y()),
-                    nz = static_cast<std::size_t>(dims.z());
-  const std::uint8_t outside = options_.unknown_is_obstacle ? 1 : 0;
-  grid_.assign(nx * ny * nz, outside);
-  const bool uio = options_.unknown_is_obstacle;
-  map.forEachVoxel(lo, hi, [&](const Vec3i& idx, CellState s) {
-    const std::size_t i =
-        (static_cast<std::size_t>(idx.z() - lo.z()) * ny + static_cast<std::size_t>(idx.y() - lo.y())) * nx +
-        static_cast<std::size_t>(idx.x() - lo.x());
-    grid_[i] = static_cast<std::uint8_t>(s == CellState::kOccupied || (uio && s == CellState::kUnknown));
-  });
-  stats_.voxels_read += nx * ny * nz;
+  // The surface voxels whose grown cubes reach into the box (the others are kept
+  // margin away by the box faces).
   obs_c_.clear();
   const Vec3 bmin = box.min - Vec3::Constant(h + m), bmax = box.max + Vec3::Constant(h + m);
-  for (std::size_t z = 0; z < nz; ++z)
-    for (std::size_t y = 0; y < ny; ++y) {
-      const std::size_t row = (z * ny + y) * nx;
-      for (std::size_t x = 0; x < nx; ++x) {
-        const std::size_t i = row + x;
-        if (!grid_[i]) continue;
-        // Surface voxel: a face neighbour that is not an obstacle (the grid's rim
-        // counts as free: those voxels may border anything).
-        const bool surface = x == 0 || y == 0 || z == 0 || x + 1 == nx || y + 1 == ny || z + 1 == nz ||
-                             !grid_[i - 1] || !grid_[i + 1] || !grid_[i - nx] || !grid_[i + nx] ||
-                             !grid_[i - nx * ny] || !grid_[i + nx * ny];
-        if (!surface) continue;
-        const Vec3 c((lo.x() + static_cast<double>(x) + 0.5) * res, (lo.y() + static_cast<double>(y) + 0.5) * res,
-                     (lo.z() + static_cast<double>(z) + 0.5) * res);
-        // Cubes the box faces already keep margin away from.
-        if ((c.array() <= bmin.array()).any() || (c.array() >= bmax.array()).any()) continue;
-        obs_c_.push_back(c);
-      }
-    }
+  for (const Vec3& c : surf_)
+    if ((c.array() > bmin.array()).all() && (c.array() < bmax.array()).all()) obs_c_.push_back(c);
   stats_.obstacle_voxels += obs_c_.size();
   return true;
 }
@@ -420,6 +467,8 @@ template <class Map>
 bool CorridorDecomposer<Map>::buildInBox(const Map& map, const Vec3& p0, const Vec3& p1, const Aabb& box,
                                          Status* status, std::size_t segment) {
   *status = Status::kOk;
+  seg0_ = p0;
+  seg1_ = p1;
   const double h = 0.5 * res_, m = options_.margin, eps = options_.overlap_radius;
   gatherObstacles(map, box);
   // Representative obstacle points: the cube's point nearest the segment point nearest
@@ -468,11 +517,11 @@ bool CorridorDecomposer<Map>::buildInBox(const Map& map, const Vec3& p0, const V
   const Mat3 M = R * ell_axes_.cwiseAbs2().asDiagonal() * R.transpose();
   // Liu's FindPolyhedron: nearest active obstacle in the ellipsoid metric, its plane,
   // drop what the plane excludes.
+  std::size_t best = 0;
+  for (std::size_t k = 1; k < active_.size(); ++k)
+    if (obs_d_[static_cast<std::size_t>(active_[k])] < obs_d_[static_cast<std::size_t>(active_[best])]) best = k;
   while (!active_.empty()) {
     if (num_faces_ >= kMaxBuildFaces) return false;
-    std::size_t best = 0;
-    for (std::size_t k = 1; k < active_.size(); ++k)
-      if (obs_d_[static_cast<std::size_t>(active_[k])] < obs_d_[static_cast<std::size_t>(active_[best])]) best = k;
     const std::size_t j = static_cast<std::size_t>(active_[best]);
     const Vec3& c = obs_c_[j];
     Vec3 n = R * inv2.cwiseProduct(R.transpose() * (obs_q_[j] - ell_d_));
@@ -502,12 +551,19 @@ bool CorridorDecomposer<Map>::buildInBox(const Map& map, const Vec3& p0, const V
     f.n = n;
     f.b = bb;
     faces_[static_cast<std::size_t>(num_faces_++)] = f;
-    // Drop the obstacles whose grown cube lies beyond the plane.
+    // Drop the obstacles whose grown cube lies beyond the plane, and find the nearest
+    // of the others in the same pass.
     const double thr = bb + h * n.lpNorm<1>() + m;
     std::size_t w = 0;
+    double best_d = std::numeric_limits<double>::infinity();
     for (std::size_t k = 0; k < active_.size(); ++k) {
       const int idx = active_[k];
-      if (static_cast<std::size_t>(idx) == j || n.dot(obs_c_[static_cast<std::size_t>(idx)]) >= thr) continue;
+      const std::size_t u = static_cast<std::size_t>(idx);
+      if (u == j || n.dot(obs_c_[u]) >= thr) continue;
+      if (obs_d_[u] < best_d) {
+        best_d = obs_d_[u];
+        best = w;
+      }
       active_[w++] = idx;
     }
     active_.resize(w);
@@ -524,11 +580,17 @@ int CorridorDecomposer<Map>::pruneRedundant() {
   double b[detail::kSmallLpMaxRows];
   for (int i = 0; i < n; ++i) {
     const Face& fi = faces_[static_cast<std::size_t>(i)];
-    bool witnessed = true;
-    for (int j = 0; j < n && witnessed; ++j) {
-      if (j == i || !keep_[static_cast<std::size_t>(j)]) continue;
-      const Face& fj = faces_[static_cast<std::size_t>(j)];
-      witnessed = fj.n.dot(fi.witness) < fj.b - 1e-9;
+    // A point on face i strictly inside every other face proves it is a facet: its
+    // own witness, else the projections of the segment's ends onto its plane.
+    bool witnessed = false;
+    for (int w = 0; w < 3 && !witnessed; ++w) {
+      const Vec3 pt = w == 0 ? fi.witness : (w == 1 ? seg0_ : seg1_) + fi.n * (fi.b - fi.n.dot(w == 1 ? seg0_ : seg1_));
+      witnessed = true;
+      for (int j = 0; j < n && witnessed; ++j) {
+        if (j == i || !keep_[static_cast<std::size_t>(j)]) continue;
+        const Face& fj = faces_[static_cast<std::size_t>(j)];
+        witnessed = fj.n.dot(pt) < fj.b - 1e-9;
+      }
     }
     if (witnessed) continue;
     // max n_i'x over the other faces (and n_i'x <= b_i + 1, to bound it).

@@ -66,8 +66,9 @@ struct CorridorStats {
 /// polytope, so consecutive polytopes overlap with a non-empty interior.
 ///
 /// Map interface (`Map`): resolution(), window() -> Aabb, state(const Vec3&) ->
-/// CellState, and forEachVoxel(lo, hi, f(const Vec3i&, CellState)) over global voxel
-/// indices (voxel i covers [i r, (i + 1) r)); VoxelMap provides them.
+/// CellState, and forEachVoxelRow(lo, hi, f(const Vec3i& first, int count, row)) with
+/// row[k] a CellState, over global voxel indices (voxel i covers [i r, (i + 1) r));
+/// VoxelMap provides them.
 ///
 /// Statuses: kOk; kInvalidArgument (non-finite point, empty or zero-length path);
 /// kOutOfBounds (a sample outside the map's window); kStartInCollision (the first
@@ -137,6 +138,10 @@ class CorridorDecomposer {
   // Obstacle voxels of the current box: grid of the voxel range, surface voxel
   // centres, their representative points and ellipsoidal distances, active list.
   std::vector<std::uint8_t> grid_;
+  std::vector<Vec3> surf_;  // surface voxel centres of the grid [cache_lo_, cache_hi_)
+  Vec3i cache_lo_{Vec3i::Zero()}, cache_hi_{Vec3i::Zero()};
+  bool cache_valid_{false};
+  std::size_t ahead_from_{0};  // first path sample whose box the grid may also cover
   std::vector<Vec3> obs_c_;
   std::vector<Vec3> obs_q_;
   std::vector<double> obs_d_;
@@ -149,6 +154,7 @@ class CorridorDecomposer {
   std::array<Face, kMaxBuildFaces> faces_{};
   std::array<bool, kMaxBuildFaces> keep_{};
   int num_faces_{0};
+  Vec3 seg0_{Vec3::Zero()}, seg1_{Vec3::Zero()};  // the segment being decomposed
   double res_{0.1};
 };
 

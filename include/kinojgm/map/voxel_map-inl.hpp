@@ -168,6 +168,23 @@ void BasicVoxelMap<O>::forEachVoxel(const Vec3i& lo, const Vec3i& hi, F&& f) con
 }
 
 template <class O>
+template <class F>
+void BasicVoxelMap<O>::forEachVoxelRow(const Vec3i& lo, const Vec3i& hi, F&& f) const {
+  Box3i b;
+  for (int i = 0; i < 3; ++i) {
+    const long long l = static_cast<long long>(lo[i]) - origin_[i];
+    const long long h = static_cast<long long>(hi[i]) - origin_[i];
+    const long long n = static_cast<long long>(windowCells()[i]);
+    b.lo[i] = static_cast<int>(std::clamp(l, 0LL, n));
+    b.hi[i] = static_cast<int>(std::clamp(h, 0LL, n));
+  }
+  forEachRowSegment(b, [&](std::size_t first, int count, int lx, int ly, int lz) {
+    const Vec3i idx = origin_ + Vec3i(lx, ly, lz);
+    f(idx, count, StateRow(info_.data() + first));
+  });
+}
+
+template <class O>
 std::size_t BasicVoxelMap<O>::occupiedCentres(const Aabb& box, PointCloud* out) const {
   out->clear();
   forEachOccupied(box, [out](const Vec3& c) { out->push_back(c); });

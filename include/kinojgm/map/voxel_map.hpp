@@ -246,6 +246,23 @@ class BasicVoxelMap {
   /// an obstacle on request). Cost O(voxels of [lo, hi) ∩ window), no allocation.
   template <class F>
   void forEachVoxel(const Vec3i& lo, const Vec3i& hi, F&& f) const;
+  /// The states of `count` consecutive voxels along x (a row of forEachVoxelRow()).
+  class StateRow {
+   public:
+    /// State of the k-th voxel of the row (k in [0, count)).
+    CellState operator[](int k) const { return static_cast<CellState>(info_[k] & 3u); }
+
+   private:
+    friend class BasicVoxelMap;
+    explicit StateRow(const std::uint32_t* info) : info_(info) {}
+    const std::uint32_t* info_;
+  };
+  /// forEachVoxel() by rows: f(const Vec3i& first, int count, const StateRow& row) for
+  /// each run of window voxels first + (k, 0, 0), k in [0, count), of the range (a row
+  /// may come in two runs where it crosses the ring buffer's seam). For loops that
+  /// classify many voxels (a tight loop over row[k] vectorises). No allocation.
+  template <class F>
+  void forEachVoxelRow(const Vec3i& lo, const Vec3i& hi, F&& f) const;
   /// Replaces *out by the centres forEachOccupied() visits (reusing its storage);
   /// returns their number.
   std::size_t occupiedCentres(const Aabb& box, PointCloud* out) const;
