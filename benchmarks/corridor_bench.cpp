@@ -4,7 +4,9 @@
 // or 149 cylinders, the window filled with the ground truth (VoxelMap::loadWorld).
 // Four forests per density (seeds 1-4, those with a route); each iteration decomposes
 // all their routes. Counters: time per polytope, faces per polytope, mean polytope
-// volume [m^3] and polytopes per route.
+// volume [m^3], polytopes per route, and the work (voxels read, surface voxels, LPs).
+// BM_RouteSearch searches the same routes again with Kino-JSS in the same binary: the
+// scale the corridor's cost is compared with (a planner runs both per replan).
 //
 //   corridor_bench --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
 #include <benchmark/benchmark.h>
@@ -70,10 +72,11 @@ const DensityCase& scenario(int obstacles) {
   return dc;
 }
 
-void runCorridor(benchmark::State& state, CorridorMethod method) {
+void runCorridor(benchmark::State& state, CorridorMethod method, const Vec3& box_half_size = CorridorOptions{}.box_half_size) {
   const DensityCase& dc = scenario(static_cast<int>(state.range(0)));
   CorridorOptions opt;
   opt.method = method;
+  opt.box_half_size = box_half_size;
   std::vector<CorridorDecomposer<VoxelMap>> decs(dc.routes.size(), CorridorDecomposer<VoxelMap>(opt));
   std::vector<Corridor> out(dc.routes.size());
   std::size_t polytopes = 0, faces = 0, voxels = 0, surface = 0, lps = 0, shrinks = 0, splits = 0;
@@ -117,7 +120,40 @@ void runCorridor(benchmark::State& state, CorridorMethod method) {
 }
 
 void BM_CorridorLiu(benchmark::State& state) { runCorridor(state, CorridorMethod::kLiu); }
+
+/// The box trade-off: BM_CorridorLiuBox/<density>/<x-y half-size [cm]>/<z half-size [cm]>.
+void BM_CorridorLiuBox(benchmark::State& state) {
+  const double hxy = 0.01 * static_cast<double>(state.range(1)), hz = 0.01 * static_cast<double>(state.range(2));
+  runCorridor(state, CorridorMethod::kLiu, Vec3(hxy, hxy, hz));
+}
+BENCHMARK(BM_CorridorLiuBox)
+    ->Args({499, 80, 60})
+    ->Args({499, 100, 50})
+    ->Args({499, 120, 80})
+    ->Unit(benchmark::kMicrosecond);
+
+void BM_RouteSearch(benchmark::State& state) {
+  const DensityCase& dc = scenario(static_cast<int>(state.range(0)));
+  SearchParams sp;
+  sp.time_budget = 0.0;
+  std::vector<std::unique_ptr<KinoJss<VoxelMap>>> searchers;
+  for (const auto& map : dc.maps) searchers.push_back(std::make_unique<KinoJss<VoxelMap>>(*map, sp));
+  SearchResult r;
+  KinoState s0;
+  s0.p = Vec3(-5.0, -1.0, 1.5);
+  KinoState goal;
+  goal.p = Vec3(5.0, 1.0, 2.0);
+  for (auto& s : searchers) s->search(s0, goal, Vec3::Zero(), &r);  // warm-up
+  for (auto _ : state) {
+    for (auto& s : searchers) {
+      s->search(s0, goal, Vec3::Zero(), &r);
+      benchmark::DoNotOptimize(r.route.duration());
+    }
+  }
+  state.counters["routes"] = static_cast<double>(dc.routes.size());
+}
 BENCHMARK(BM_CorridorLiu)->Arg(499)->Arg(249)->Arg(149)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_RouteSearch)->Arg(499)->Arg(249)->Arg(149)->Unit(benchmark::kMicrosecond);
 
 }  // namespace
 
