@@ -79,10 +79,14 @@ struct CorridorStats {
 /// covering [0, out->coveredUntil()]). message() says why. On a failure other than
 /// those two, *out is left empty.
 ///
-/// Cost: O(voxels in the box + surface voxels x faces) per polytope. Buffers are
-/// reserved at construction and reused; after a first call (warm-up) with a path of
-/// the same size, a call allocates nothing (the output polytopes reuse their storage
-/// when their face counts repeat). Not thread-safe; one decomposer per thread.
+/// Cost: O(voxels in the box + surface voxels x faces) per polytope. The map is read
+/// by rows into one grid that also covers the boxes of the path ahead (up to three
+/// times one box's volume), reused while the next boxes fit in it. Measured
+/// (docs/BENCHMARKS.md): about 90 us of CPU per polytope, 11 faces, 6.2 m^3, in a
+/// 499-trunk forest on a loaded 2-core VM. Buffers are reserved at construction and
+/// reused; after a first call (warm-up) with a path of the same size, a call
+/// allocates nothing (the output polytopes reuse their storage when their face counts
+/// repeat). Not thread-safe; one decomposer per thread.
 template <class Map>
 class CorridorDecomposer {
  public:

@@ -11,6 +11,7 @@
 namespace kinojgm {
 
 /// Free-space decomposition methods of CorridorDecomposer.
+/// (FIRI, Wang et al. 2022, is not implemented yet: Liu's method is the only one.)
 enum class CorridorMethod {
   /// Liu et al., "Planning Dynamically Feasible Trajectories for Quadrotors Using Safe
   /// Flight Corridors in 3-D Complex Environments", RA-L 2017, Sec. III: an ellipsoid
@@ -38,7 +39,9 @@ struct CorridorOptions {
   int max_faces{16};
   /// Half-size of the local box [m] around each segment's bounding box, per axis, > 0:
   /// the polytope lies in it (Liu et al.'s local bounding box), and only the voxels
-  /// within it plus `margin` are read.
+  /// within it plus `margin` are obstacles of that segment. Time and volume grow with
+  /// it about linearly (docs/BENCHMARKS.md: 64 us and 3.8 m^3 per polytope at (0.8,
+  /// 0.8, 0.6), 90 us and 6.2 m^3 at the default, in a 499-trunk forest).
   Vec3 box_half_size{1.0, 1.0, 0.8};
   /// Clearance [m] every point of a polytope keeps from every occupied voxel's cube
   /// (the vehicle radius plus a safety margin), >= 0. The polytopes are built already
