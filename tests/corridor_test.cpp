@@ -521,6 +521,26 @@ TEST(CorridorDecomposer, ASegmentTouchingAnObstacleIsInfeasibleWithItsIndex) {
   checkContract(c, map, loose, nullptr, 0.03, 5);
 }
 
+TEST(CorridorDecomposer, WithoutMarginOrOverlapBallASegmentOnACubeFaceIsInfeasibleAndOneBesideItIsNot) {
+  VoxelMap map = freeMap();
+  ASSERT_TRUE(map.setState(map.toIndex(Vec3(0.05, 0.15, 2.05)), CellState::kOccupied));  // y in [0.1, 0.2]
+  CorridorOptions opt;
+  opt.margin = 0.0;
+  opt.overlap_radius = 0.0;
+  CorridorDecomposer<VoxelMap> dec(opt);
+  Polytope P;
+  EXPECT_EQ(dec.decomposeSegment(Vec3(-1.0, 0.1, 2.05), Vec3(1.0, 0.1, 2.05), map, &P), Status::kInfeasible)
+      << dec.message();
+  Corridor c;
+  const std::vector<Vec3> beside = {Vec3(-1.0, 0.09, 2.05), Vec3(1.0, 0.09, 2.05)};
+  ASSERT_EQ(dec.decompose(beside, map, &c), Status::kOk) << dec.message();
+  for (const Polytope& Q : c.polytopes) {
+    EXPECT_TRUE(Q.A.allFinite() && Q.b.allFinite());
+    EXPECT_FALSE(Q.contains(Vec3(0.05, 0.1001, 2.05)));
+  }
+  checkContract(c, map, opt, nullptr, 0.03, 9);
+}
+
 TEST(CorridorDecomposer, DuplicateAndCollinearPointsGiveTheSameCorridorAsTheirEnds) {
   VoxelMap map = freeMap();
   ASSERT_TRUE(map.setState(map.toIndex(Vec3(0.05, 0.75, 2.05)), CellState::kOccupied));

@@ -482,7 +482,7 @@ bool CorridorDecomposer<Map>::buildInBox(const Map& map, const Vec3& p0, const V
     const Vec3 q = s.cwiseMax(c - Vec3::Constant(h)).cwiseMin(c + Vec3::Constant(h));
     const Vec3 dq = s - q;
     const double dist = dq.norm();
-    if (dist < m + eps) {
+    if (dist < m + eps || !(dist > 1e-12)) {
       *status = fail(Status::kInfeasible, "CorridorDecomposer: segment " + std::to_string(segment) +
                                               " passes within margin + overlap_radius of an obstacle voxel");
       return true;
@@ -524,11 +524,12 @@ bool CorridorDecomposer<Map>::buildInBox(const Map& map, const Vec3& p0, const V
     if (num_faces_ >= kMaxBuildFaces) return false;
     const std::size_t j = static_cast<std::size_t>(active_[best]);
     const Vec3& c = obs_c_[j];
-    Vec3 n = R * inv2.cwiseProduct(R.transpose() * (obs_q_[j] - ell_d_));
-    n.normalize();
+    const Vec3 g = R * inv2.cwiseProduct(R.transpose() * (obs_q_[j] - ell_d_));
+    const double gn = g.norm();
+    Vec3 n = gn > 1e-300 ? Vec3(g / gn) : Vec3::UnitX();
     double bb = n.dot(c) - h * n.lpNorm<1>() - m;
     Face f;
-    if (std::max(n.dot(p0), n.dot(p1)) > bb - eps || !n.allFinite()) {
+    if (!(gn > 1e-300) || !n.allFinite() || std::max(n.dot(p0), n.dot(p1)) > bb - eps) {
       // The tangent plane would cut the segment: separate the segment from the cube
       // by their closest points instead.
       const Vec3 lo = c - Vec3::Constant(h), hi = c + Vec3::Constant(h);
@@ -538,7 +539,7 @@ bool CorridorDecomposer<Map>::buildInBox(const Map& map, const Vec3& p0, const V
       const double dist = (y - s).norm();
       n = (y - s) / dist;
       bb = n.dot(c) - h * n.lpNorm<1>() - m;
-      if (!(dist >= m + eps) || std::max(n.dot(p0), n.dot(p1)) > bb - eps + 1e-9) {
+      if (!(dist >= m + eps) || !(dist > 1e-12) || std::max(n.dot(p0), n.dot(p1)) > bb - eps + 1e-9) {
         *status = fail(Status::kInfeasible, "CorridorDecomposer: segment " + std::to_string(segment) +
                                                 " passes within margin + overlap_radius of an obstacle voxel");
         return true;
