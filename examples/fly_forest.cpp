@@ -122,6 +122,25 @@ void routeReference(const Route& route, double t0, int n, double dt, const Vec3&
 /// the map window's 4.5 m ceiling.
 constexpr double kFloor = 0.6, kCeiling = 4.0;
 
+/// The route at most `v_cap` [m/s] fast, by stretching its time by k = max(1, its top
+/// speed / v_cap): the same path, velocities / k, accelerations / k^2, each segment's
+/// commanded acceleration still compensating its planned disturbance.
+Route slowedDown(const Route& route, double v_cap) {
+  const double k = std::max(1.0, route.maxSpeed() / v_cap);
+  if (k == 1.0) return route;
+  Route r;
+  r.reset(route.startPosition(), route.startVelocity() / k);
+  for (RouteSegment s : route.segments()) {
+    const Vec3 e_f = s.disturbance();
+    s.duration *= k;
+    s.a0 /= k * k;
+    s.jerk /= k * k * k;
+    s.a_cmd0 = s.a0 - e_f;
+    r.append(s);
+  }
+  return r;
+}
+
 /// A free point near `p` in the map's window (rings of growing radius), or p itself.
 Vec3 freeGoalNear(const VoxelMap& map, const Vec3& p) {
   if (map.isFree(p, true)) return p;
@@ -469,6 +488,9 @@ int main(int argc, char** argv) {
           }
           if (have_goal && search.ok()) {
             if (!uc) ++relaxed;
+            // Without the unknown margin, or on the rescue layer, obstacles can appear
+            // close ahead: fly slowly enough to stop for them (1 m/s: 0.25 m at 2 m/s^2).
+            if (!uc || layer == &rescue_layer) search.route = slowedDown(search.route, 1.0);
             break;
           }
         }
