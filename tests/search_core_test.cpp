@@ -318,6 +318,12 @@ TEST(Route, SegmentMaxSpeedIsExactAgainstDenseSampling) {
 TEST(SearchParams, DefaultsAreValidAndEveryBadFieldIsNamed) {
   EXPECT_TRUE(SearchParams{}.validate());
   EXPECT_TRUE(GridAstarParams{}.validate());
+  EXPECT_EQ(SearchParams{}.max_expansions, 0u);  // unlimited by default
+  for (const std::size_t cap : {std::size_t{1}, std::size_t{1} << 40}) {
+    SearchParams p;
+    p.max_expansions = cap;
+    EXPECT_TRUE(p.validate()) << cap;
+  }
   auto expectBad = [](auto mutate, const char* word) {
     SearchParams p;
     mutate(p);

@@ -453,6 +453,45 @@ TEST(KinoJss, ExhaustedNodePoolGivesMaxIterationsWithAPartialRoute) {
   }
 }
 
+/// The work bound, against the unbounded search as the reference: a cap of exactly the
+/// expansions the unbounded search needed changes nothing; one fewer stops it with
+/// kMaxIterations after exactly that many expansions, with a partial route from the
+/// start that ends no farther from the goal than the start.
+template <class Searcher>
+void expectMaxExpansionsIsAnExactWorkBound(const char* name) {
+  const ForestCase& c = forests().front();
+  SearchParams sp;
+  sp.time_budget = 0.0;  // bounded by work only
+  const SearchResult free_run = Searcher(*c.map, sp).search(atRest(c.start), c.goal);
+  ASSERT_EQ(free_run.status, Status::kOk) << name << ": " << free_run.message;
+  const std::size_t e = free_run.stats.expanded;
+  ASSERT_GE(e, 2u) << name;
+
+  sp.max_expansions = e;
+  const SearchResult at_cap = Searcher(*c.map, sp).search(atRest(c.start), c.goal);
+  ASSERT_EQ(at_cap.status, Status::kOk) << name << ": " << at_cap.message;
+  EXPECT_EQ(at_cap.stats.expanded, e) << name;
+  ASSERT_EQ(at_cap.route.size(), free_run.route.size()) << name;
+  EXPECT_EQ(at_cap.route.controlCost(), free_run.route.controlCost()) << name;
+
+  for (const std::size_t cap : {e - 1, std::size_t{1}}) {
+    sp.max_expansions = cap;
+    const SearchResult r = Searcher(*c.map, sp).search(atRest(c.start), c.goal);
+    EXPECT_EQ(r.status, Status::kMaxIterations) << name << " cap " << cap;
+    EXPECT_EQ(r.stats.expanded, cap) << name;
+    EXPECT_NE(r.message.find("max_expansions"), std::string::npos) << r.message;
+    EXPECT_EQ(r.route.startPosition(), c.start) << name;
+    EXPECT_LE((r.route.endPosition() - c.goal).norm(), (c.start - c.goal).norm() + 1e-12) << name;
+  }
+}
+
+TEST(KinoJss, MaxExpansionsIsAnExactWorkBoundWithAPartialRoute) {
+  expectMaxExpansionsIsAnExactWorkBound<KinoJss<TestMap>>("KinoJss");
+}
+TEST(KinoRs, MaxExpansionsIsAnExactWorkBoundWithAPartialRoute) {
+  expectMaxExpansionsIsAnExactWorkBound<KinoRs<TestMap>>("KinoRs");
+}
+
 TEST(KinoJss, RunsOnAnyMapOfferingTheThreeConceptMembers) {
   // testing::WorldGridMap has isFree, resolution and inWindow only (no window(), no
   // voxel-index query): the guide probes the window and queries voxel centres.

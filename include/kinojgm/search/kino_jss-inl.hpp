@@ -389,6 +389,8 @@ Status KinoJss<Map>::search(const KinoState& start, const KinoState& goal, const
       detail::buildRoute(nodes, cur, start.p, start.v, &shot, &ws_.chain, &out->route);
       return finish(Status::kOk);
     }
+    if (params_.max_expansions != 0 && st.expanded >= params_.max_expansions)
+      return partial(Status::kMaxIterations, "KinoJss: max_expansions reached; best partial route");
     nodes[cur].state = NodeState::kClosed;
     ++st.expanded;
     if (stage == 0 && use_guide && st.expanded > static_cast<std::size_t>(jp.guide_after_expansions)) {

@@ -35,7 +35,9 @@ namespace kinojgm {
 /// KinoJssParams::shot_radius of the goal, Euclidean) try the analytic shot and return
 /// on success; else close the node and run JSSMotion on it. The budget
 /// (SearchParams::time_budget) is checked at every pop: kTimeout with the best partial
-/// route (to the expanded node nearest the goal), as KinoRs. An exhausted open set is
+/// route (to the expanded node nearest the goal), as KinoRs; so is the work bound
+/// (SearchParams::max_expansions, counted over all stages): kMaxIterations with the
+/// best partial route of the current stage. An exhausted open set is
 /// not a proof in a hybrid A* (closed voxels and dominance discard states), so it
 /// escalates instead of giving up, in stages, each a fresh search from the start:
 /// stage 0 plain (the OBVP heuristic), stage 1 guided (see "heuristic"; also entered

@@ -55,6 +55,7 @@ Status KinoRs<Map>::search(const KinoState& start, const KinoState& goal, const 
   const double inv_res = 1.0 / params_.resolution;
   const double step = 0.5 * map.resolution();
   const double v_max = params_.v_max;
+  const std::size_t max_exp = params_.max_expansions;
   const double heu_w = rp.lambda_heu * (1.0 + rp.tie_breaker);
   const Vec3i goal_idx = detail::voxelIndex(goal.p, inv_res);
   const int tolerance = static_cast<int>(std::ceil(rp.shot_distance * inv_res - 1e-9));
@@ -107,6 +108,8 @@ Status KinoRs<Map>::search(const KinoState& start, const KinoState& goal, const 
       detail::buildRoute(nodes, cur, start.p, start.v, &shot, &ws_.chain, &out->route);
       return finish(Status::kOk);
     }
+    if (max_exp != 0 && st.expanded >= max_exp)
+      return partial(Status::kMaxIterations, "KinoRs: max_expansions reached; best partial route");
     nodes[cur].state = NodeState::kClosed;
     ++st.expanded;
     const double dist = (cp - goal.p).norm();

@@ -50,7 +50,8 @@ namespace kinojgm {
 ///    the first that passes (detail::tryShot); without this the checked search almost
 ///    never ends.
 /// 2. The search honours SearchParams::time_budget and returns the best partial route
-///    (to the expanded node nearest the goal) with kTimeout.
+///    (to the expanded node nearest the goal) with kTimeout; likewise the work bound
+///    SearchParams::max_expansions, with kMaxIterations.
 /// 3. Fast-Planner stops with NEAR_END (a route that merely ends near the goal) when
 ///    the shot fails; a Route's kOk promises to end at the goal, so we keep searching
 ///    instead (the node is expanded and the shot is tried again from later nodes).

@@ -139,6 +139,14 @@ struct SearchParams {
   /// Wall-clock budget of one search [s]; past it the search returns kTimeout with the
   /// best partial route. <= 0 means unlimited.
   double time_budget{0.1};
+  /// Work bound of one search: the most nodes it may expand, summed over all of
+  /// KinoJss's escalation stages. Reaching it returns kMaxIterations with the best
+  /// partial route, as an exhausted node pool does; unlike time_budget the outcome does
+  /// not depend on machine load, so tests and reproducible benchmarks bound work with
+  /// it. 0 (the default) means unlimited. Checked at every pop, after the analytic shot
+  /// from the popped node and before its expansion, so a search that succeeds after E
+  /// expansions succeeds identically with max_expansions = E. Any value is valid.
+  std::size_t max_expansions{0};
   /// Edge of the closed-set voxels (states are deduplicated on their position voxel,
   /// Fast-Planner's resolution_astar) [m], > 0. Collision checks use the map's own
   /// resolution instead.

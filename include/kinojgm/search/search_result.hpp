@@ -30,7 +30,8 @@ struct SearchStats {
 /// Status: kOk (route from the start to the goal, ending there at the goal velocity);
 /// kNoPath (open set exhausted; route is empty); kTimeout (budget ran out: route is the
 /// best partial route, to the expanded node closest to the goal); kMaxIterations (node
-/// pool exhausted: best partial route as for kTimeout); kStartInCollision,
+/// pool exhausted, or SearchParams::max_expansions reached: best partial route as for
+/// kTimeout; `message` says which); kStartInCollision,
 /// kGoalInCollision, kOutOfBounds (start or goal outside the map window),
 /// kInvalidArgument (non-finite input, or a goal velocity above v_max). On every
 /// failure `message` says what happened; on kOk it is empty.
