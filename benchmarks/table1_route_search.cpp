@@ -3,10 +3,16 @@
 // published figures.
 //
 //   table1_route_search [--maps K] [--queries Q] [--seed S] [--budget-ms B]
-//                       [--densities 499,249,149] [--grid-weight W] [--json FILE]
+//                       [--max-expansions N] [--densities 499,249,149]
+//                       [--grid-weight W] [--json FILE]
 //
 // Defaults: 10 maps x 20 queries per density, seed 1, a 1000 ms budget (so that the
 // table compares speed rather than cut-offs), grid weight 1 (shortest geodesics).
+// --max-expansions N is the work-bounded mode: every planner gets the same cap of N
+// expansions (SearchParams::max_expansions) and, unless --budget-ms is also given, no
+// wall-clock budget, so that its success figures do not depend on machine load.
+// The JSON lists every query with each planner's status, time, expansions and time
+// per expansion (time / max(1, expansions)), so runs can be compared query by query.
 // Scenarios (benchmarks/route_scenarios.hpp, DESIGN.md): 40 x 40 x 5 m forests, queries
 // at rest >= 30 m apart with z in [1, 4] m on the known map, the 2 m around start and
 // goal kept clear. A query is solvable when GridAstar (26-connected, no corner cutting,
@@ -35,6 +41,8 @@ struct Options {
   int queries{20};
   std::uint64_t seed{1};
   double budget_ms{1000.0};
+  bool budget_given{false};
+  std::size_t max_expansions{0};  ///< 0: unlimited
   std::vector<int> densities{499, 249, 149};
   double grid_weight{1.0};
   std::string json;
@@ -43,7 +51,8 @@ struct Options {
 void usage() {
   std::fprintf(stderr,
                "usage: table1_route_search [--maps K] [--queries Q] [--seed S] [--budget-ms B]\n"
-               "                           [--densities 499,249,149] [--grid-weight W] [--json FILE]\n");
+               "                           [--max-expansions N] [--densities 499,249,149]\n"
+               "                           [--grid-weight W] [--json FILE]\n");
 }
 
 bool parseInt(const char* s, long long* out) {
@@ -78,6 +87,10 @@ bool parseArgs(int argc, char** argv, Options* o) {
       ++i;
     } else if (!std::strcmp(argv[i], "--budget-ms") && has && parseDouble(argv[i + 1], &d) && d > 0) {
       o->budget_ms = d;
+      o->budget_given = true;
+      ++i;
+    } else if (!std::strcmp(argv[i], "--max-expansions") && has && parseInt(argv[i + 1], &v) && v > 0) {
+      o->max_expansions = static_cast<std::size_t>(v);
       ++i;
     } else if (!std::strcmp(argv[i], "--grid-weight") && has && parseDouble(argv[i + 1], &d) && d >= 1.0) {
       o->grid_weight = d;
@@ -129,7 +142,11 @@ struct Run {
   bool success{false};
   Status status{Status::kNoPath};
   double time_ms{0}, cost{0}, duration{0}, length{0};
-  std::size_t expanded{0};
+  double route_cost{0};  ///< Control cost of the returned route (partial ones too).
+  std::size_t expanded{0}, generated{0}, collision_checks{0};
+  int map{0}, query{0};  ///< Map index and query index within the map.
+  /// Wall time per expansion [us] (the whole search's time over max(1, expansions)).
+  double usPerExpansion() const { return 1e3 * time_ms / static_cast<double>(std::max<std::size_t>(1, expanded)); }
 };
 
 /// Everything measured for one (density, planner).
@@ -165,6 +182,8 @@ int main(int argc, char** argv) {
   }
   SearchParams sp;
   sp.time_budget = opt.budget_ms * 1e-3;
+  sp.max_expansions = opt.max_expansions;
+  if (opt.max_expansions > 0 && !opt.budget_given) sp.time_budget = 0.0;  // work-bounded only
   GridAstarParams gp;
   gp.heuristic_weight = opt.grid_weight;
 
@@ -218,6 +237,11 @@ int main(int argc, char** argv) {
           run.success = bench::searchSucceeded(r, world, q, Vec3::Zero(), sp);
           run.time_ms = 1e3 * r.stats.time_s;
           run.expanded = r.stats.expanded;
+          run.generated = r.stats.generated;
+          run.collision_checks = r.stats.collision_checks;
+          run.route_cost = r.route.controlCost();
+          run.map = k;
+          run.query = qi;
           if (run.success) {
             run.cost = r.route.controlCost();
             run.duration = r.route.duration();
@@ -234,22 +258,31 @@ int main(int argc, char** argv) {
   }
 
   // ------------------------------------------------------------------ markdown
-  std::printf("## Table I: route search on known forests (%d maps x %d queries, seed %llu, budget %.0f ms)\n\n",
-              opt.maps, opt.queries, static_cast<unsigned long long>(opt.seed), opt.budget_ms);
+  char bound[96];
+  if (sp.time_budget > 0 && opt.max_expansions > 0)
+    std::snprintf(bound, sizeof bound, "budget %.0f ms, at most %zu expansions", opt.budget_ms, opt.max_expansions);
+  else if (opt.max_expansions > 0)
+    std::snprintf(bound, sizeof bound, "work-bounded: at most %zu expansions, no time budget", opt.max_expansions);
+  else
+    std::snprintf(bound, sizeof bound, "budget %.0f ms", opt.budget_ms);
+  std::printf("## Table I: route search on known forests (%d maps x %d queries, seed %llu, %s)\n\n", opt.maps,
+              opt.queries, static_cast<unsigned long long>(opt.seed), bound);
   std::printf("| obstacles | planner | queries | solvable | success | time mean / std / max / median [ms] | "
-              "time on success [ms] | control cost mean / std / max | duration [s] | length [m] | expanded |\n");
-  std::printf("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n");
+              "time on success [ms] | control cost mean / std / max | duration [s] | length [m] | expanded mean / median | "
+              "time per expansion mean / median [us] |\n");
+  std::printf("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n");
   struct Agg {
-    Stat time, time_ok, cost, duration, length, expanded;
+    Stat time, time_ok, cost, duration, length, expanded, us_per_exp;
     double success_rate{0};
   };
   std::vector<Agg> agg(cells.size());
   for (std::size_t c = 0; c < cells.size(); ++c) {
-    std::vector<double> t, t_ok, cost, dur, len, exp;
+    std::vector<double> t, t_ok, cost, dur, len, exp, upe;
     int ok = 0;
     for (const Run& r : cells[c].runs) {
       t.push_back(r.time_ms);
       exp.push_back(static_cast<double>(r.expanded));
+      upe.push_back(r.usPerExpansion());
       if (r.success) {
         ++ok;
         t_ok.push_back(r.time_ms);
@@ -265,11 +298,13 @@ int main(int argc, char** argv) {
     a.duration = summarise(dur);
     a.length = summarise(len);
     a.expanded = summarise(exp);
+    a.us_per_exp = summarise(upe);
     a.success_rate = cells[c].solvable ? 100.0 * ok / cells[c].solvable : 0.0;
-    std::printf("| %d | %s | %d | %d | %.1f %% | %.1f / %.1f / %.1f / %.1f | %.1f | %.1f / %.1f / %.1f | %.1f | %.1f | %.0f |\n",
+    std::printf("| %d | %s | %d | %d | %.1f %% | %.1f / %.1f / %.1f / %.1f | %.1f | %.1f / %.1f / %.1f | %.1f | %.1f | %.0f / %.0f | %.1f / %.1f |\n",
                 opt.densities[c / 2], kPlanners[c % 2], cells[c].queries, cells[c].solvable, a.success_rate,
                 a.time.mean, a.time.stddev, a.time.max, a.time.median, a.time_ok.mean, a.cost.mean, a.cost.stddev,
-                a.cost.max, a.duration.mean, a.length.mean, a.expanded.mean);
+                a.cost.max, a.duration.mean, a.length.mean, a.expanded.mean, a.expanded.median, a.us_per_exp.mean,
+                a.us_per_exp.median);
   }
 
   std::printf("\n### Kino-JSS against Kino-RS, same queries\n\n");
@@ -313,8 +348,11 @@ int main(int argc, char** argv) {
       std::fprintf(stderr, "table1_route_search: cannot write %s\n", opt.json.c_str());
       return 1;
     }
-    std::fprintf(f, "{\n  \"maps\": %d, \"queries_per_map\": %d, \"seed\": %llu, \"budget_ms\": %.17g,\n", opt.maps,
-                 opt.queries, static_cast<unsigned long long>(opt.seed), opt.budget_ms);
+    std::fprintf(f,
+                 "{\n  \"maps\": %d, \"queries_per_map\": %d, \"seed\": %llu, \"budget_ms\": %.17g, "
+                 "\"max_expansions\": %zu,\n",
+                 opt.maps, opt.queries, static_cast<unsigned long long>(opt.seed), 1e3 * sp.time_budget,
+                 opt.max_expansions);
     std::fprintf(f, "  \"scenarios\": [\n");
     for (std::size_t c = 0; c < cells.size(); ++c) {
       const Agg& a = agg[c];
@@ -325,10 +363,24 @@ int main(int argc, char** argv) {
                    "     \"time_ms_success\": {\"mean\": %.17g},\n"
                    "     \"control_cost\": {\"mean\": %.17g, \"std\": %.17g, \"max\": %.17g},\n"
                    "     \"duration_s\": {\"mean\": %.17g}, \"length_m\": {\"mean\": %.17g}, "
-                   "\"expanded\": {\"mean\": %.17g}}%s\n",
+                   "\"expanded\": {\"mean\": %.17g, \"median\": %.17g},\n"
+                   "     \"us_per_expansion\": {\"mean\": %.17g, \"median\": %.17g},\n"
+                   "     \"runs\": [\n",
                    opt.densities[c / 2], kPlanners[c % 2], cells[c].queries, cells[c].solvable, a.success_rate / 100.0,
                    a.time.mean, a.time.stddev, a.time.max, a.time.median, a.time_ok.mean, a.cost.mean, a.cost.stddev,
-                   a.cost.max, a.duration.mean, a.length.mean, a.expanded.mean, c + 1 < cells.size() ? "," : "");
+                   a.cost.max, a.duration.mean, a.length.mean, a.expanded.mean, a.expanded.median, a.us_per_exp.mean,
+                   a.us_per_exp.median);
+      const std::vector<Run>& runs = cells[c].runs;
+      for (std::size_t i = 0; i < runs.size(); ++i) {
+        const Run& r = runs[i];
+        std::fprintf(f,
+                     "       {\"map\": %d, \"query\": %d, \"status\": \"%s\", \"success\": %s, \"time_ms\": %.17g, "
+                     "\"expanded\": %zu, \"us_per_expansion\": %.17g, \"generated\": %zu, "
+                     "\"collision_checks\": %zu, \"control_cost\": %.17g, \"route_cost\": %.17g}%s\n",
+                     r.map, r.query, std::string(toString(r.status)).c_str(), r.success ? "true" : "false", r.time_ms, r.expanded,
+                     r.usPerExpansion(), r.generated, r.collision_checks, r.cost, r.route_cost, i + 1 < runs.size() ? "," : "");
+      }
+      std::fprintf(f, "     ]}%s\n", c + 1 < cells.size() ? "," : "");
     }
     std::fprintf(f, "  ]\n}\n");
     std::fclose(f);
