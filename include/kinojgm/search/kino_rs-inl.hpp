@@ -142,13 +142,25 @@ Status KinoRs<Map>::search(const KinoState& start, const KinoState& goal, const 
         }
         if (key == ckey) continue;  // same voxel as the parent
         const double g = cg + (u.squaredNorm() + rp.w_time) * tau;
+        // Siblings (nodes created by this expansion) in the same voxel keep the lower f.
+        std::uint32_t sibling = detail::kNoNode;
+        for (const std::uint32_t s : siblings)
+          if (nodes[s].key == key) {
+            sibling = s;
+            break;
+          }
+        // An open node of an earlier expansion with no greater g wins whatever h is: skip
+        // before paying for either check.
+        if (sibling == detail::kNoNode && existing != detail::kNoNode && !(g < nodes[existing].g)) continue;
+        // Collision before the heuristic, as Fast-Planner does: most children collide in
+        // a forest, and the OBVP root costs about as much as a short collision check.
+        // Both are pure, so the order changes only the work, never the route.
+        const double speed_bound = std::max(speed0, pv.norm());
+        if (!detail::segmentFree(map, cp, cv, u, Vec3::Zero(), tau, speed_bound, step, unknown_free,
+                                 &st.collision_checks))
+          continue;
         const double h = heuristic(pp, pv);
         const double f = g + heu_w * h;
-        const double speed_bound = std::max(speed0, pv.norm());
-        auto free = [&] {
-          return detail::segmentFree(map, cp, cv, u, Vec3::Zero(), tau, speed_bound, step, unknown_free,
-                                     &st.collision_checks);
-        };
         auto assign = [&](std::uint32_t id) {
           SearchNode& n = nodes[id];
           n.p = pp;
@@ -165,27 +177,19 @@ Status KinoRs<Map>::search(const KinoState& start, const KinoState& goal, const 
           ws_.heap.push(f, id);
           ++st.opened;
         };
-        // Siblings (nodes created by this expansion) in the same voxel keep the lower f.
-        std::uint32_t sibling = detail::kNoNode;
-        for (const std::uint32_t s : siblings)
-          if (nodes[s].key == key) {
-            sibling = s;
-            break;
-          }
         if (sibling != detail::kNoNode) {
-          if (f < nodes[sibling].f && free()) assign(sibling);
+          if (f < nodes[sibling].f) assign(sibling);
           continue;
         }
         if (existing == detail::kNoNode) {
-          if (!free()) continue;
           if (ws_.full()) return partial(Status::kMaxIterations, "KinoRs: node pool exhausted; best partial route");
           const std::uint32_t id = ws_.newNode();
           nodes[id] = SearchNode{};
           assign(id);
           ws_.table.insert(key, id);
           siblings.push_back(id);
-        } else if (g < nodes[existing].g && free()) {
-          assign(existing);
+        } else {
+          assign(existing);  // g < nodes[existing].g (checked above)
         }
       }
     }

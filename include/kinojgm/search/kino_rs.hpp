@@ -35,9 +35,11 @@ namespace kinojgm {
 ///   (0.1 m, resolution_astar). Static mode only (no time dimension).
 /// - Per child, in Fast-Planner's order: end inside the map window; not in a closed
 ///   voxel; velocity limit at the end of the primitive (enough: |v(t)| is convex in t
-///   under constant acceleration); not in the parent's voxel; collision-free; then
-///   siblings ending in the same voxel keep the lower f, and an open node of an
-///   earlier expansion is replaced when the new g is lower.
+///   under constant acceleration); not in the parent's voxel; collision-free; only then
+///   the heuristic; then siblings ending in the same voxel keep the lower f, and an open
+///   node of an earlier expansion is replaced when the new g is lower. (One shortcut
+///   Fast-Planner lacks: a child whose voxel holds an open node of an earlier expansion
+///   with no greater g is dropped before its collision check, as it would be after.)
 /// - When the popped node's voxel is within ceil(shot_distance / resolution) voxels of
 ///   the goal's on every axis, the analytic shot (the OBVP cubic over the heuristic's
 ///   optimal time, Zhou et al. Sec. III-B) is tried; success ends the search.
