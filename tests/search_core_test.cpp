@@ -222,6 +222,31 @@ TEST(Obvp, HeuristicIsTheBruteForceMinimumOverDurationsAboveFastPlannersBound) {
   EXPECT_EQ(t, 0.0);
 }
 
+TEST(Obvp, HeuristicDurationIsAStationaryPointOrFastPlannersBoundOnSearchLikeInputs) {
+  // Inputs like a search's children: far and near goals, mostly flying towards them
+  // (where the root finder's fast paths apply), some away. Reference: central finite
+  // differences of obvpCost (the closed form, not the root finder).
+  Rng rng(31);
+  const double w = 10.0, v_max = 3.0;
+  for (int trial = 0; trial < 3000; ++trial) {
+    const Vec3 dp = rng.normalVec3(1.0).normalized() * rng.uniform(0.05, 40.0);
+    Vec3 v0 = rng.normalVec3(1.0).normalized() * rng.uniform(0.0, v_max);
+    if (trial % 3 != 0) v0 = (0.7 * dp.normalized() + 0.3 * rng.normalVec3(1.0)).normalized() * rng.uniform(0.0, v_max);
+    double t = 0.0;
+    const double h = obvpHeuristic(dp, v0, Vec3::Zero(), w, v_max, &t);
+    const double t_bar = dp.lpNorm<Eigen::Infinity>() / (0.5 * v_max);
+    ASSERT_GE(t, t_bar - 1e-12) << trial;
+    EXPECT_NEAR(obvpCost(dp, v0, Vec3::Zero(), t, w), h, 1e-12 * h) << trial;
+    const double e = 1e-5 * t;
+    const double jp = obvpCost(dp, v0, Vec3::Zero(), t + e, w), jm = obvpCost(dp, v0, Vec3::Zero(), t - e, w);
+    if (t > t_bar + 1e-9) {
+      EXPECT_NEAR((jp - jm) / (2.0 * e), 0.0, 1e-6 * h / t) << trial;  // dJ/dT = 0
+    } else {
+      EXPECT_GE(jp, h - 1e-12 * h) << trial;  // at the bound J does not decrease
+    }
+  }
+}
+
 // ---------------------------------------------------------------------------------
 // Route
 

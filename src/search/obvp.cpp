@@ -187,12 +187,24 @@ double obvpHeuristic(const Vec3& dp, const Vec3& v0, const Vec3& v1, double w_ti
     // local minima of J on T > 0 are the roots where q turns from - to +. q' = 4 w T^3
     // - 2 C T - 2 B is a depressed cubic: its positive roots split (0, inf) into pieces
     // where q is monotone, each holding at most one root.
+    const double cp = -C / (2.0 * w), cq = -B / (2.0 * w);
+    auto q = [&](double T) { return ((w * T * T - C) * T - 2.0 * B) * T - 3.0 * A; };
+    // Fast path (most calls of a search, far from the goal): when q' has a single real
+    // root (non-negative discriminant), q' < 0 before it and > 0 after, and q(0) < 0, so
+    // q has exactly one positive root r and J decreases on (0, r) and increases after.
+    // Then q(t_bar) >= 0 means r <= t_bar and the minimum over T >= t_bar is J(t_bar):
+    // no root is needed. (Otherwise the general path below finds r.)
+    const bool single_min = 4.0 * cp * cp * cp + 27.0 * cq * cq >= 0.0;
+    const bool bound_wins = single_min && t_bar > 0.0 && q(t_bar) >= 0.0;
+    // With a single real root, q' has at most one positive root c (when B > 0), and q < 0
+    // on [0, c]: the old search over the pieces [0, c] and [c, bound] found the root by
+    // Newton from `bound` on the last piece, whose iterates never go below the root, so
+    // searching [0, bound] directly gives the identical iterates without the cubic.
     double crit[3];
-    const int nc = positiveDepressedCubicRoots(-C / (2.0 * w), -B / (2.0 * w), crit);
+    const int nc = bound_wins ? -1 : single_min ? 0 : positiveDepressedCubicRoots(cp, cq, crit);
     // Fujiwara's bound on the positive roots: within a factor 2 of the largest.
     const double bound =
         2.0 * std::max({std::sqrt(C / w), std::cbrt(2.0 * std::abs(B) / w), std::sqrt(std::sqrt(3.0 * A / w))});
-    auto q = [&](double T) { return ((w * T * T - C) * T - 2.0 * B) * T - 3.0 * A; };
     auto dq = [&](double T) { return (4.0 * w * T * T - 2.0 * C) * T - 2.0 * B; };
     double lo = 0.0, qlo = -3.0 * A;
     for (int k = 0; k <= nc; ++k) {
@@ -208,10 +220,18 @@ double obvpHeuristic(const Vec3& dp, const Vec3& v0, const Vec3& v1, double w_ti
             a = x;
           else
             b = x;
+          if (fx == 0.0) break;
           const double d = dq(x);
           double nx = d != 0.0 ? x - fx / d : 0.5 * (a + b);
+          // Converged: test the Newton step before the safeguard. (Testing it after, as
+          // before, turned the last step at the root, where q(x) is rounding noise and
+          // the step leaves the bracket, into some 40 bisections.)
+          if (std::abs(nx - x) <= 1e-13 * x) {
+            if (nx > a && nx < b) x = nx;
+            break;
+          }
           if (!(nx > a && nx < b)) nx = 0.5 * (a + b);
-          if (std::abs(nx - x) <= 1e-13 * x || b - a <= 1e-15 * b) {
+          if (b - a <= 1e-15 * b) {
             x = nx;
             break;
           }

@@ -29,7 +29,9 @@ double obvpCost(const Vec3& dp, const Vec3& v0, const Vec3& v1, double T, double
 /// goal), the candidates being t_bar and the positive roots of the quartic dJ/dT T^4 =
 ///   w_time T^4 - 4 (|v0|^2 + v0.v1 + |v1|^2) T^2 + 24 (v0 + v1).dp T - 36 |dp|^2 = 0.
 /// Returns J* and writes the minimiser to *t_opt (if given). For dp = 0 and v0 = v1 = 0
-/// returns 0 with T = 0. Allocation-free, about 0.2 us.
+/// returns 0 with T = 0. Allocation-free. Most calls of a search (the derivative
+/// quartic with one positive root, i.e. a non-negative discriminant of its derivative)
+/// skip the cubic; when the root is below t_bar they skip Newton too.
 ///
 /// With a constant disturbance acceleration E (p'' = u + E, cost the integral of
 /// |u|^2 = |a - E|^2 plus w_time T), the minimum-energy trajectory for a fixed T is the
