@@ -101,14 +101,19 @@ template <class Searcher>
 void expectNoAllocationAfterWarmUp(const SearchParams& sp, bool expect_guide) {
   const Scene& s = scene();
   Searcher searcher(*s.map, sp);
-  SearchResult ok_result, fail_result, timeout_result;
+  SearchResult ok_result, fail_result, timeout_result, capped_result;
   SearchParams tiny = sp;
   tiny.time_budget = 1e-7;
   Searcher hurried(*s.map, tiny);
+  SearchParams bounded = sp;
+  bounded.max_expansions = 3;  // the work bound's partial route
+  Searcher capped(*s.map, bounded);
   // Warm-up: every buffer reaches the size these queries need.
   searcher.search(s.start, s.goal, Vec3::Zero(), &ok_result);
   searcher.search(s.start, s.enclosed_goal, Vec3::Zero(), &fail_result);
   hurried.search(s.start, s.goal, Vec3::Zero(), &timeout_result);
+  capped.search(s.start, s.goal, Vec3::Zero(), &capped_result);
+  ASSERT_EQ(capped_result.status, Status::kMaxIterations) << capped_result.message;
   ASSERT_EQ(ok_result.status, Status::kOk) << ok_result.message;
   ASSERT_EQ(fail_result.status, Status::kNoPath) << fail_result.message;
   ASSERT_EQ(timeout_result.status, Status::kTimeout);
@@ -121,6 +126,8 @@ void expectNoAllocationAfterWarmUp(const SearchParams& sp, bool expect_guide) {
   EXPECT_EQ(fail_result.status, Status::kNoPath);
   EXPECT_EQ(allocationsDuring([&] { hurried.search(s.start, s.goal, Vec3::Zero(), &timeout_result); }), 0);
   EXPECT_EQ(timeout_result.status, Status::kTimeout);
+  EXPECT_EQ(allocationsDuring([&] { capped.search(s.start, s.goal, Vec3::Zero(), &capped_result); }), 0);
+  EXPECT_EQ(capped_result.status, Status::kMaxIterations);
 }
 
 TEST(SearchAllocation, KinoJssAllocatesNothingAfterWarmUpIncludingItsGuide) {
