@@ -57,9 +57,35 @@ VoxelMapParams mapParams() { return VoxelMapParams{}; }
 
 // ------------------------------------------------------------------ insertion
 
-void insertVoxelMap(benchmark::State& state, int width, int height, bool fresh) {
+/// Voxels the scan's rays visit inside the window (their crossings plus the first
+/// voxel), counted with traceVoxels on each ray cut at max_range: the work of any
+/// exact per-ray walk.
+double crossingsOf(const DepthScan& scan) {
+  const VoxelMap map(mapParams());
+  const double range = map.params().max_range;
+  double visits = 0.0;
+  for (const Vec3& p : scan.points_W) {
+    const Vec3 d = p - scan.origin_W;
+    const double len = d.norm();
+    const Vec3 e = len > range ? Vec3(scan.origin_W + d * (range / len)) : p;
+    (void)traceVoxels(scan.origin_W, e, map.resolution(), [&](const Vec3i& v) {
+      if (!map.inWindow(v)) return false;
+      visits += 1.0;
+      return true;
+    });
+  }
+  return visits;
+}
+
+void insertVoxelMap(benchmark::State& state, int width, int height, bool fresh, RayKernel kernel) {
   const DepthScan& scan = scanOf(width, height);
-  VoxelMap map(mapParams());
+  VoxelMapParams params = mapParams();
+  params.ray_kernel = kernel;
+  if (!params.validate()) {
+    state.SkipWithError("this CPU has no AVX2");
+    return;
+  }
+  VoxelMap map(params);
   (void)map.insertPointCloud(scan.origin_W, scan.points_W);  // warm-up: per-scan lists grow once
   InsertStats last;
   for (auto _ : state) {
@@ -75,6 +101,11 @@ void insertVoxelMap(benchmark::State& state, int width, int height, bool fresh) 
   state.SetItemsProcessed(state.iterations() * static_cast<std::int64_t>(scan.points_W.size()));
   state.counters["voxels"] = static_cast<double>(last.hit_voxels + last.miss_voxels);
   state.counters["flipped"] = static_cast<double>(last.flipped);
+  static std::map<std::pair<int, int>, double> crossings;
+  if (!crossings.count({width, height})) crossings[{width, height}] = crossingsOf(scan);
+  // Seconds per crossing (shown as e.g. 1.2n = 1.2 ns).
+  state.counters["t_per_crossing"] = benchmark::Counter(crossings[{width, height}] * static_cast<double>(state.iterations()),
+                                                        benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
 }
 
 #ifdef KINOJGM_HAVE_OCTOMAP
@@ -261,7 +292,11 @@ int main(int argc, char** argv) {
   for (const bool fresh : {false, true}) {
     for (const auto& [w, h] : sizes) {
       const std::string suffix = std::string(fresh ? "/fresh/" : "/steady/") + std::to_string(w) + "x" + std::to_string(h);
-      benchmark::RegisterBenchmark(("BM_InsertScan/VoxelMap" + suffix).c_str(), insertVoxelMap, w, h, fresh)
+      benchmark::RegisterBenchmark(("BM_InsertScan/VoxelMapScalar" + suffix).c_str(), insertVoxelMap, w, h, fresh,
+                                   RayKernel::kScalar)
+          ->Unit(benchmark::kMicrosecond);
+      benchmark::RegisterBenchmark(("BM_InsertScan/VoxelMapAvx2" + suffix).c_str(), insertVoxelMap, w, h, fresh,
+                                   RayKernel::kAvx2)
           ->Unit(benchmark::kMicrosecond);
 #ifdef KINOJGM_HAVE_OCTOMAP
       benchmark::RegisterBenchmark(("BM_InsertScan/OctoMap" + suffix).c_str(), insertOctoMap, w, h, fresh)

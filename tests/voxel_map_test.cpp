@@ -4,6 +4,7 @@
 #include <atomic>
 #include <cmath>
 #include <cstdlib>
+#include <cstring>
 #include <new>
 #include <limits>
 #include <map>
@@ -1140,6 +1141,159 @@ TEST(VoxelMapHotPaths, AllocateNothingAfterWarmUp) {
   EXPECT_EQ(g_allocations.load() - before, 0);
   EXPECT_GT(free_count, 10);
   EXPECT_TRUE(segment);
+}
+
+// ------------------------------------------------------------------ ray kernels
+
+/// Every voxel of two maps over the same window: value bit for bit, state and
+/// inflation count.
+::testing::AssertionResult sameMaps(const VoxelMap& a, const VoxelMap& b) {
+  if (a.windowOrigin() != b.windowOrigin()) return ::testing::AssertionFailure() << "windows differ";
+  long bad = 0;
+  Vec3i first_bad = Vec3i::Zero();
+  forEachWindowVoxel(a, [&](const Vec3i& g) {
+    const float va = a.value(g), vb = b.value(g);
+    std::uint32_t ba = 0, bb = 0;
+    std::memcpy(&ba, &va, sizeof ba);
+    std::memcpy(&bb, &vb, sizeof bb);
+    if (ba != bb || a.state(g) != b.state(g) || a.inflationCount(g) != b.inflationCount(g)) {
+      if (bad++ == 0) first_bad = g;
+    }
+  });
+  if (bad == 0) return ::testing::AssertionSuccess();
+  return ::testing::AssertionFailure() << bad << " voxels differ, first at " << first_bad.transpose();
+}
+
+::testing::AssertionResult sameStats(const InsertStats& a, const InsertStats& b) {
+  if (a.points == b.points && a.rejected == b.rejected && a.truncated == b.truncated && a.clipped == b.clipped &&
+      a.hit_voxels == b.hit_voxels && a.miss_voxels == b.miss_voxels && a.flipped == b.flipped)
+    return ::testing::AssertionSuccess();
+  return ::testing::AssertionFailure() << "stats differ: clipped " << a.clipped << "/" << b.clipped << ", hits "
+                                       << a.hit_voxels << "/" << b.hit_voxels << ", misses " << a.miss_voxels << "/"
+                                       << b.miss_voxels << ", flipped " << a.flipped << "/" << b.flipped;
+}
+
+TEST(VoxelMapRayKernel, ScalarIsForcedByTheParamsAndAvx2IsValidExactlyWhenTheCpuHasIt) {
+  VoxelMapParams p = smallParams();
+  p.ray_kernel = RayKernel::kScalar;
+  EXPECT_EQ(VoxelMap(p).rayKernel(), RayKernel::kScalar);
+  p.ray_kernel = RayKernel::kAvx2;
+  EXPECT_EQ(static_cast<bool>(p.validate()), detail::cpuHasAvx2());
+  p.ray_kernel = RayKernel::kAuto;
+  EXPECT_EQ(VoxelMap(p).rayKernel(), detail::cpuHasAvx2() ? RayKernel::kAvx2 : RayKernel::kScalar);
+  p.ray_kernel = static_cast<RayKernel>(7);
+  EXPECT_FALSE(p.validate());
+}
+
+TEST(VoxelMapRayKernel, Avx2AndScalarWalksBuildTheSameMapBitForBitOnRandomScans) {
+  if (!detail::cpuHasAvx2()) GTEST_SKIP() << "no AVX2 on this CPU: only the scalar walk exists";
+  // Forest depth scans from poses near and far from the window's faces (rays leave
+  // it), random clutter with far points (max-range truncation), points on voxel
+  // faces, edges and corners (ties), zero-length and non-finite points, and
+  // recentering between scans, so marks and inflation evolve over many scans.
+  const ObstacleWorld world = smallForest(14.0, 70, 19, {Vec3(0, 0, 1), Vec3(2.5, -1.5, 1.2), Vec3(-3.2, 2.9, 0.7)});
+  VoxelMapParams mp;
+  mp.window_size = Vec3(8.0, 7.3, 3.0);
+  mp.max_range = 3.5;
+  mp.ray_kernel = RayKernel::kScalar;
+  VoxelMap scalar(mp);
+  mp.ray_kernel = RayKernel::kAvx2;
+  VoxelMap avx2(mp);
+  ASSERT_EQ(scalar.rayKernel(), RayKernel::kScalar);
+  ASSERT_EQ(avx2.rayKernel(), RayKernel::kAvx2);
+  DepthSensorParams sp;
+  sp.width = 64;
+  sp.height = 48;
+  sp.max_range = 6.0;  // beyond the map's 3.5 m: truncated rays
+  DepthSensor sensor(sp);
+  DepthScan scan;
+  Rng rng(1919);
+  const std::vector<Vec3> centres = {Vec3(0, 0, 1), Vec3(2.5, -1.5, 1.2), Vec3(-3.2, 2.9, 0.7)};
+  std::size_t scans = 0, clipped = 0, truncated = 0, flipped = 0;
+  for (int round = 0; round < 12; ++round) {
+    const Vec3 c = centres[static_cast<std::size_t>(round) % centres.size()];
+    ASSERT_TRUE(scalar.recenter(c));
+    ASSERT_TRUE(avx2.recenter(c));
+    // The sensor anywhere in the window (also one voxel from its faces).
+    const Aabb w = scalar.window();
+    const Vec3 o = rng.uniformVec3(w.min + Vec3::Constant(0.05), w.max - Vec3::Constant(0.05));
+    PointCloud pts;
+    if (round % 3 != 2) {
+      ASSERT_TRUE(sensor.scan(world, o, Quat(Eigen::AngleAxisd(rng.uniform(-3.2, 3.2), Vec3::UnitZ())), &scan));
+      pts = scan.points_W;
+    }
+    for (int k = 0; k < 3000; ++k) {
+      const double u = rng.uniform();
+      if (u < 0.6) {
+        pts.push_back(o + rng.uniformVec3(Vec3::Constant(-6.0), Vec3::Constant(6.0)));  // clutter, far and near
+      } else if (u < 0.9) {
+        // On the voxel grid: faces, edges and corners.
+        Vec3 g = rng.uniformVec3(w.min, w.max);
+        for (int i = 0; i < 3; ++i)
+          if (rng.uniform() < 0.7) g[i] = std::round(g[i] * 10.0) / 10.0;
+        pts.push_back(g);
+      } else if (u < 0.95) {
+        pts.push_back(o);  // zero length
+      } else if (u < 0.97) {
+        pts.push_back(Vec3(kNaN, 0.0, 1.0));
+      } else {
+        pts.push_back(o + Vec3(1e300, -2.0, 0.5));
+      }
+    }
+    const auto rs = scalar.insertPointCloud(o, pts);
+    const auto ra = avx2.insertPointCloud(o, pts);
+    ASSERT_TRUE(rs) << rs;
+    ASSERT_TRUE(ra) << ra;
+    EXPECT_TRUE(sameStats(*rs, *ra)) << "round " << round;
+    ASSERT_TRUE(sameMaps(scalar, avx2)) << "round " << round;
+    ++scans;
+    clipped += rs->clipped;
+    truncated += rs->truncated;
+    flipped += rs->flipped;
+  }
+  // The cases the test is meant to cover did occur.
+  EXPECT_EQ(scans, 12u);
+  EXPECT_GT(clipped, 1000u);
+  EXPECT_GT(truncated, 1000u);
+  EXPECT_GT(flipped, 1000u);
+}
+
+TEST(VoxelMapRayKernel, Avx2WalkEqualsTraceVoxelsOnEveryRayAlone) {
+  if (!detail::cpuHasAvx2()) GTEST_SKIP() << "no AVX2 on this CPU";
+  // One ray per scan, so that the marked set is that ray's voxels (an independent
+  // reference: traceVoxels, itself checked against a brute-force march).
+  VoxelMapParams mp = smallParams();
+  mp.max_range = kInf;
+  mp.inflation = 0.0;
+  mp.ray_kernel = RayKernel::kAvx2;
+  Rng rng(4242);
+  for (int k = 0; k < 300; ++k) {
+    VoxelMap map(mp);
+    const Aabb w = map.window();
+    const Vec3 o = rng.uniformVec3(w.min, w.max);
+    const Vec3 e = o + rng.uniformVec3(Vec3::Constant(-3.0), Vec3::Constant(3.0));
+    const auto r = map.insertPointCloud(o, &e, 1);
+    ASSERT_TRUE(r) << r;
+    IdxSet expected;
+    Vec3i last = Vec3i::Zero();
+    bool left = false;
+    ASSERT_TRUE(traceVoxels(o, e, map.resolution(), [&](const Vec3i& v) {
+      if (!map.inWindow(v)) {
+        left = true;
+        return false;
+      }
+      expected.insert(v);
+      last = v;
+      return true;
+    }));
+    IdxSet got;
+    forEachWindowVoxel(map, [&](const Vec3i& g) {
+      if (map.state(g) != CellState::kUnknown) got.insert(g);
+    });
+    EXPECT_EQ(got, expected) << "ray " << k;
+    EXPECT_EQ(map.state(last), left ? CellState::kFree : CellState::kOccupied) << "ray " << k;
+    EXPECT_EQ(r->clipped, left ? 1u : 0u);
+  }
 }
 
 // ------------------------------------------------------------------ policies

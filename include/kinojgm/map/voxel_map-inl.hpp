@@ -39,7 +39,7 @@ BasicVoxelMap<O>::BasicVoxelMap(const VoxelMapParams& params) : params_(params),
   inv_nxy_ = 1.0 / (static_cast<double>(nx_) * ny_);
   value_.assign(num_cells_, occ_.prior());
   info_.assign(num_cells_, 0u);
-  mark_.assign(num_cells_, 0u);
+  mark_.assign(num_cells_ + 3, 0u);  // + the AVX2 gathers' padding
   // Enough for a 320 x 240 scan at 5 m without growing; larger scans grow once.
   hit_list_.reserve(std::min<std::size_t>(num_cells_, std::size_t{1} << 17));
   miss_list_.reserve(std::min<std::size_t>(num_cells_, std::size_t{1} << 18));
@@ -179,6 +179,38 @@ Result<InsertStats> BasicVoxelMap<O>::insertPointCloud(const Vec3& origin_W, con
 
   InsertStats st;
   st.points = n;
+  if (rayKernel() == RayKernel::kAvx2) {
+    walkAvx2(ctx, points, n, &st);
+  } else {
+    walkScalar(ctx, points, n, &st);
+  }
+
+  // Apply: every queued voxel once, hits first; a voxel queued as a miss and later
+  // as a hit carries mark 2 and is skipped in the miss pass (its mark is 0 by then).
+  flip_lo_ = Vec3i::Constant(std::numeric_limits<int>::max());
+  flip_hi_ = Vec3i::Constant(std::numeric_limits<int>::min());
+  for (const std::uint32_t lin : hit_list_) {
+    mark_[lin] = 0;
+    updateLocal(lin, true, &st);
+  }
+  st.hit_voxels = hit_list_.size();
+  for (const std::uint32_t lin : miss_list_) {
+    if (mark_[lin] != 1) continue;
+    mark_[lin] = 0;
+    updateLocal(lin, false, &st);
+    ++st.miss_voxels;
+  }
+  hit_list_.clear();
+  miss_list_.clear();
+  if (st.flipped > 0 && !dist_.empty()) {
+    markDirtyLocal(Box3i{flip_lo_ - Vec3i::Constant(dist_cells_), flip_hi_ + Vec3i::Constant(dist_cells_ + 1)});
+  }
+  return st;
+}
+
+// The portable walk: one ray at a time, setup and walk interleaved.
+template <class O>
+void BasicVoxelMap<O>::walkScalar(const RayContext& ctx, const Vec3* points, std::size_t n, InsertStats* st) {
   // The walks below run on local copies (lanes, counters, the mark array's base
   // pointer) whose addresses never escape, so the byte stores into the marks cannot
   // alias them and the lane state stays in registers.
@@ -230,7 +262,7 @@ Result<InsertStats> BasicVoxelMap<O>::insertPointCloud(const Vec3& origin_W, con
   RayLane fresh{};  // setupRay writes here, so that the lanes' addresses never escape
   const auto next = [&](RayLane& lane) {
     while (k < n) {
-      if (setupRay(ctx, points[k++], &fresh, &st)) {
+      if (setupRay(ctx, points[k++], &fresh, st)) {
         lane = fresh;
         return true;
       }
@@ -245,29 +277,39 @@ Result<InsertStats> BasicVoxelMap<O>::insertPointCloud(const Vec3& origin_W, con
     }
     finish(lane);
   }
-  st.clipped = clipped;
+  st->clipped = clipped;
+}
 
-  // Apply: every queued voxel once, hits first; a voxel queued as a miss and later
-  // as a hit carries mark 2 and is skipped in the miss pass (its mark is 0 by then).
-  flip_lo_ = Vec3i::Constant(std::numeric_limits<int>::max());
-  flip_hi_ = Vec3i::Constant(std::numeric_limits<int>::min());
-  for (const std::uint32_t lin : hit_list_) {
-    mark_[lin] = 0;
-    updateLocal(lin, true, &st);
+// The AVX2 walk (detail::walkRaysAvx2, 8 rays at once): rays are set up in chunks
+// small enough to stay in L1 and the kernel's staging lists are appended to the
+// per-scan lists whenever it stops. Marks the same voxels as walkScalar().
+template <class O>
+void BasicVoxelMap<O>::walkAvx2(const RayContext& ctx, const Vec3* points, std::size_t n, InsertStats* st) {
+  constexpr std::size_t kChunk = 64;
+  RayLane chunk[kChunk];
+  detail::RayWalkLanes lanes;
+  lanes.reset();
+  detail::RayWalkSink sink;
+  sink.mark = mark_.data();
+  std::size_t k = 0, m = 0;
+  const auto refill = [&] {
+    m = 0;
+    while (k < n && m < kChunk) {
+      if (setupRay(ctx, points[k++], &chunk[m], st)) ++m;
+    }
+    lanes.next = 0;
+  };
+  refill();
+  for (;;) {
+    const detail::RayWalkResult r = detail::walkRaysAvx2(chunk, m, k >= n, &lanes, &sink);
+    hit_list_.insert(hit_list_.end(), sink.hits, sink.hits + sink.num_hits);
+    miss_list_.insert(miss_list_.end(), sink.misses, sink.misses + sink.num_misses);
+    sink.num_hits = 0;
+    sink.num_misses = 0;
+    if (r == detail::RayWalkResult::kDone) break;
+    if (r == detail::RayWalkResult::kNeedRays) refill();
   }
-  st.hit_voxels = hit_list_.size();
-  for (const std::uint32_t lin : miss_list_) {
-    if (mark_[lin] != 1) continue;
-    mark_[lin] = 0;
-    updateLocal(lin, false, &st);
-    ++st.miss_voxels;
-  }
-  hit_list_.clear();
-  miss_list_.clear();
-  if (st.flipped > 0 && !dist_.empty()) {
-    markDirtyLocal(Box3i{flip_lo_ - Vec3i::Constant(dist_cells_), flip_hi_ + Vec3i::Constant(dist_cells_ + 1)});
-  }
-  return st;
+  st->clipped = sink.clipped;
 }
 
 // Prepares the walk of one point's ray in window-local linear indices (the per-scan

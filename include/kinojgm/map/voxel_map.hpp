@@ -75,6 +75,7 @@
 #include "kinojgm/core/types.hpp"
 #include "kinojgm/map/distance_transform.hpp"
 #include "kinojgm/map/occupancy.hpp"
+#include "kinojgm/map/ray_walk.hpp"
 #include "kinojgm/map/voxel_map_params.hpp"
 #include "kinojgm/map/voxel_traversal.hpp"
 #include "kinojgm/world/obstacle_world.hpp"
@@ -111,6 +112,11 @@ class BasicVoxelMap {
   // ---------------------------------------------------------------- geometry
   const VoxelMapParams& params() const { return params_; }
   const Occupancy& occupancy() const { return occ_; }
+  /// The ray walk insertPointCloud() runs: kAvx2 or kScalar (params().ray_kernel
+  /// with kAuto resolved for this CPU).
+  RayKernel rayKernel() const {
+    return params_.ray_kernel != RayKernel::kScalar && detail::cpuHasAvx2() ? RayKernel::kAvx2 : RayKernel::kScalar;
+  }
   /// Voxel edge [m].
   double resolution() const { return res_; }
   /// Voxels per axis of the window.
@@ -379,17 +385,11 @@ class BasicVoxelMap {
     double range2{0.0};
   };
   // One ray walk in fixed-point crossing keys (see detail::Dda), over local linear
-  // indices.
-  struct RayLane {
-    std::int64_t kx, ky, kz;           // key of the next crossing per axis
-    std::int64_t dkx, dky, dkz;        // key step per axis
-    std::int64_t lastx, lasty, lastz;  // key of the last allowed crossing per axis
-    std::ptrdiff_t dlx, dly, dlz;      // local linear index step per axis
-    std::ptrdiff_t lin;                // current voxel (local linear index)
-    std::int64_t k_stop;               // key of the window exit, kDdaNever when the end is inside
-    bool hit;                          // a real return: its end voxel gets the hit
-  };
+  // indices; the same layout feeds the AVX2 kernel.
+  using RayLane = detail::RayWalk;
   bool setupRay(const RayContext& ctx, const Vec3& p, RayLane* lane, InsertStats* st) const;
+  void walkScalar(const RayContext& ctx, const Vec3* points, std::size_t n, InsertStats* st);
+  void walkAvx2(const RayContext& ctx, const Vec3* points, std::size_t n, InsertStats* st);
   void updateLocal(std::uint32_t lin, bool hit, InsertStats* st);
   void updateCell(std::size_t i, bool hit, InsertStats* st);
   void addStencil(std::size_t i, int delta);
@@ -419,7 +419,8 @@ class BasicVoxelMap {
   std::vector<Value> value_;
   std::vector<std::uint32_t> info_;  // count << 2 | CellState
   // Per scan, indexed by local linear index (z * ny + y) * nx + x: 0 untouched, 1
-  // miss queued, 2 hit queued; the lists hold local linear indices.
+  // miss queued, 2 hit queued; the lists hold local linear indices. Three bytes of
+  // padding past the last cell for the AVX2 walk's 4-byte gathers.
   std::vector<std::uint8_t> mark_;
   std::vector<std::uint32_t> hit_list_;
   std::vector<std::uint32_t> miss_list_;

@@ -55,6 +55,14 @@ enum class InflationStencil : std::uint8_t {
   kCentreDistance,
 };
 
+/// Which implementation walks the rays of BasicVoxelMap::insertPointCloud. Both give
+/// the same map bit for bit (tests/voxel_map_test.cpp checks it on random scans).
+enum class RayKernel : std::uint8_t {
+  kAuto,    ///< AVX2 when the CPU has it (checked at run time), else scalar.
+  kScalar,  ///< The portable one-ray-at-a-time walk.
+  kAvx2,    ///< The 8-ray AVX2 walk; validate() rejects it on a CPU without AVX2.
+};
+
 /// Parameters of a VoxelMap. Defaults: 0.1 m voxels in a 20 x 20 x 5 m window,
 /// OctoMap's sensor model (hit 0.7, miss 0.4, clamping 0.12 / 0.97, threshold 0.5),
 /// 0.3 m inflation by the voxel-gap rule, 5 m ray range.
@@ -91,11 +99,14 @@ struct VoxelMapParams {
   /// Distances are capped at this value [m] (> 0, finite): it bounds the region an
   /// incremental update of the distance field must recompute.
   double distance_max{2.0};
+  /// Ray walk used by insertPointCloud() (a speed choice only: the map is the same).
+  RayKernel ray_kernel{RayKernel::kAuto};
 
   /// Ok, or kInvalidArgument naming the first offending field: non-finite values,
   /// resolution <= 0, window sizes <= 0 or more than 2^27 voxels in total, a window or
   /// z_min beyond 2^29 voxels from the origin, inflation < 0 or > 20 voxels,
-  /// probabilities outside the ranges above, max_range <= 0, distance_max <= 0.
+  /// probabilities outside the ranges above, max_range <= 0, distance_max <= 0,
+  /// ray_kernel kAvx2 on a CPU (or build) without AVX2.
   Check validate() const;
 
   /// Voxels per axis: max(1, round(window_size / resolution)).
