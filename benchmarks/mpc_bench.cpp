@@ -143,10 +143,12 @@ void runRti(benchmark::State& state, M* mpc) {
   state.counters["rmse_m"] = benchmark::Counter(std::sqrt(err2 / count));
 }
 
-MpcOptions benchOptions(int N) {
+MpcOptions benchOptions(int N, bool fused_factorisation = false) {
   MpcOptions o;
   o.horizon = N;
   o.max_polytope_faces = 12;
+  // true: RiccatiIpm's fused factorisation kernel, for both kernels in one run.
+  o.qp.fused_factorisation = fused_factorisation;
   return o;
 }
 
@@ -224,10 +226,14 @@ void BM_MpcRtiStep_Gp(benchmark::State& state) {
     state.SkipWithError("the ResidualModel could not be fitted");
     return;
   }
-  Mpc<ResidualModel> mpc(benchOptions(static_cast<int>(state.range(0))), QuadrotorParams{}, gp);
+  Mpc<ResidualModel> mpc(benchOptions(static_cast<int>(state.range(0)), state.range(1) != 0), QuadrotorParams{}, gp);
   runRti(state, &mpc);
 }
-BENCHMARK(BM_MpcRtiStep_Gp)->Arg(10)->Arg(20)->Arg(40)->Arg(80)->Unit(benchmark::kMicrosecond);
+/// Second argument: 1 the fused factorisation kernel, 0 the default one.
+BENCHMARK(BM_MpcRtiStep_Gp)
+    ->ArgsProduct({{10, 20, 40, 80}, {0, 1}})
+    ->ArgNames({"N", "fused"})
+    ->Unit(benchmark::kMicrosecond);
 
 /// The residual model alone: mean and Jacobian at a state of the scenario.
 void BM_ResidualModelMeanAndJacobian(benchmark::State& state) {
@@ -320,9 +326,8 @@ void BM_Ipopt(benchmark::State& state) {
 }
 BENCHMARK(BM_Ipopt)->Args({20, 0})->Args({20, 1})->Unit(benchmark::kMillisecond);
 
-/// The QP solver alone, on the QP of the first SQP iteration of the SQP instance.
-void BM_RiccatiIpmQp(benchmark::State& state) {
-  const int N = static_cast<int>(state.range(0));
+/// The QP of the first SQP iteration of the SQP instance (horizon N).
+OcpQp<12, 4> firstSqpQp(int N) {
   const SqpInstance inst = sqpInstance(N);
   Mpc<> mpc(benchOptions(N));
   feed(&mpc, inst.data);
@@ -330,10 +335,19 @@ void BM_RiccatiIpmQp(benchmark::State& state) {
   one.sqp_max_iterations = 1;
   mpc.setOptions(one);
   mpc.solve(inst.x0, inst.e_f);
-  const OcpQp<12, 4> qp = mpc.qp();
+  return mpc.qp();
+}
+
+/// The QP solver alone, on the QP of the first SQP iteration of the SQP instance.
+/// Second argument: 1 the fused factorisation kernel, 0 the default one.
+void BM_RiccatiIpmQp(benchmark::State& state) {
+  const int N = static_cast<int>(state.range(0));
+  const OcpQp<12, 4> qp = firstSqpQp(N);
   OcpQpSolution<12, 4> sol(qp);
   RiccatiIpmWorkspace<12, 4> ws(qp);
-  const RiccatiIpm<12, 4> solver(MpcOptions::defaultQpOptions());
+  RiccatiIpmOptions opt = MpcOptions::defaultQpOptions();
+  opt.fused_factorisation = state.range(1) != 0;
+  const RiccatiIpm<12, 4> solver(opt);
   OcpQpResult r;
   for (auto _ : state) {
     r = solver.solve(qp, &sol, &ws);
@@ -342,7 +356,44 @@ void BM_RiccatiIpmQp(benchmark::State& state) {
   state.counters["its"] = benchmark::Counter(r.iterations);
   state.counters["us_per_it"] = benchmark::Counter(r.solve_time_s * 1e6 / std::max(1, r.iterations));
 }
-BENCHMARK(BM_RiccatiIpmQp)->Arg(10)->Arg(20)->Arg(40)->Arg(80)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_RiccatiIpmQp)
+    ->ArgsProduct({{10, 20, 40, 80}, {0, 1}})
+    ->ArgNames({"N", "fused"})
+    ->Unit(benchmark::kMicrosecond);
+
+/// One phase of a RiccatiIpm iteration on the same QP, at the solver's cold start:
+/// phase 0 factorise (fused kernel), 1 factorise (default kernel), 2 one Newton
+/// back-substitution (right-hand sides, backward and forward sweeps, recovery of
+/// the eliminated variables), 3 exact residuals. Counter ns_per_stage = time / N.
+void BM_RiccatiIpmPhase(benchmark::State& state) {
+  const int N = static_cast<int>(state.range(0));
+  const int phase = static_cast<int>(state.range(1));
+  const OcpQp<12, 4> qp = firstSqpQp(N);
+  OcpQpSolution<12, 4> sol(qp);
+  RiccatiIpmWorkspace<12, 4> ws(qp);
+  const RiccatiIpmOptions opt = MpcOptions::defaultQpOptions();
+  detail::RiccatiIpmRun<12, 4> run(qp, sol, ws.stages, opt);
+  run.initialise();
+  OcpQpResult res;
+  (void)run.residuals(&res);
+  (void)run.factorise(opt.regularization);
+  for (auto _ : state) {
+    switch (phase) {
+      case 0: benchmark::DoNotOptimize(run.factoriseFused(opt.regularization)); break;
+      case 1: benchmark::DoNotOptimize(run.factoriseReference(opt.regularization)); break;
+      case 2: run.newtonStep(0.0, false); break;
+      default: benchmark::DoNotOptimize(run.residuals(&res)); break;
+    }
+    benchmark::ClobberMemory();
+  }
+  state.counters["ns_per_stage"] =
+      benchmark::Counter(static_cast<double>(N) * static_cast<double>(state.iterations()),
+                         benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+}
+BENCHMARK(BM_RiccatiIpmPhase)
+    ->ArgsProduct({{20}, {0, 1, 2, 3}})
+    ->ArgNames({"N", "phase"})
+    ->Unit(benchmark::kMicrosecond);
 
 }  // namespace
 

@@ -269,5 +269,159 @@ TEST(RiccatiIpm, RandomQpsHaveIpoptsOptimumAndActiveSet) {
 #endif
 }
 
+
+// ------------------------------------------------------------------ fused factorisation kernel
+
+/// Log-uniform in [lo, hi].
+double logUniform(Rng& rng, double lo, double hi) { return lo * std::pow(hi / lo, rng.uniform()); }
+
+/// A random QP at a random interior point (multipliers and slacks spread over four
+/// decades, so the barrier terms D = lam / t range over 1e-4..1e4), ready to factorise.
+/// (With D up to 1e6 the two kernels differ by up to 2e-12: rounding grows with the
+/// conditioning, and neither is the more accurate one.)
+template <int NX, int NU>
+struct FactorCase {
+  OcpQp<NX, NU> qp;
+  OcpQpSolution<NX, NU> sol;
+  RiccatiIpmWorkspace<NX, NU> ws;
+  FactorCase(int N, int ng, Rng& rng) : qp(randomQp<NX, NU>(N, ng, rng, 0.8)), sol(qp), ws(qp) {
+    const RiccatiIpmOptions opt;
+    detail::RiccatiIpmRun<NX, NU> run(qp, sol, ws.stages, opt);
+    run.initialise();
+    for (int k = 0; k <= N; ++k) {
+      auto& w = ws.stages[k];
+      if (k < N) {
+        for (int j = 0; j < NU; ++j) {
+          sol.lam_lbu[k](j) = logUniform(rng, 1e-2, 1e2);
+          sol.lam_ubu[k](j) = logUniform(rng, 1e-2, 1e2);
+          w.t_lb(j) = logUniform(rng, 1e-2, 1e2);
+          w.t_ub(j) = logUniform(rng, 1e-2, 1e2);
+        }
+      }
+      for (int i = 0; i < qp.stage(k).ng; ++i) {
+        sol.lam_g[k](i) = logUniform(rng, 1e-2, 1e2);
+        sol.lam_s[k](i) = logUniform(rng, 1e-2, 1e2);
+        w.t_g(i) = logUniform(rng, 1e-2, 1e2);
+        w.t_s(i) = logUniform(rng, 1e-2, 1e2);
+      }
+    }
+  }
+};
+
+template <class M>
+double relDiff(const M& a, const M& b) {
+  return (a - b).template lpNorm<Eigen::Infinity>() / std::max(1.0, b.template lpNorm<Eigen::Infinity>());
+}
+
+template <int NX, int NU>
+void expectFusedEqualsReference(int N, int ng, std::uint64_t seed) {
+  Rng rng(seed);
+  for (int trial = 0; trial < 20; ++trial) {
+    FactorCase<NX, NU> c(N, ng, rng);
+    RiccatiIpmWorkspace<NX, NU> ws_ref = c.ws;
+    const RiccatiIpmOptions opt;
+    detail::RiccatiIpmRun<NX, NU> fused(c.qp, c.sol, c.ws.stages, opt);
+    detail::RiccatiIpmRun<NX, NU> ref(c.qp, c.sol, ws_ref.stages, opt);
+    ASSERT_TRUE(ref.factoriseReference(1e-10));
+    ASSERT_TRUE(fused.factoriseFused(1e-10));
+    for (int k = 0; k <= N; ++k) {
+      const auto& a = c.ws.stages[k];
+      const auto& b = ws_ref.stages[k];
+      if (k < N) {
+        EXPECT_LE(relDiff(a.LuuInv, b.LuuInv), 1e-12) << "trial " << trial << " stage " << k;
+      }
+      if (k == 0) continue;
+      if (k < N) {
+        EXPECT_LE(relDiff(a.Lxu, b.Lxu), 1e-12) << "trial " << trial << " stage " << k;
+      }
+      EXPECT_LE(relDiff(a.L, b.L), 1e-12) << "trial " << trial << " stage " << k;
+      EXPECT_TRUE((a.L.template triangularView<Eigen::StrictlyUpper>().toDenseMatrix().array() == 0.0).all());
+    }
+  }
+}
+
+TEST(RiccatiFusedKernel, FactorsEqualThePreviousImplementationTo1e12OnRandomSpdStages) {
+  expectFusedEqualsReference<12, 4>(20, 13, 1901);  // the MPC's sizes, with soft rows
+  expectFusedEqualsReference<5, 2>(8, 3, 1902);
+  expectFusedEqualsReference<3, 3>(4, 0, 1903);
+}
+
+TEST(RiccatiFusedKernel, CostToGoFactorsSatisfyTheDenseRiccatiRecursion) {
+  // Independent reference: P_N = Q_N + W_N, P_k = Q + W + A'PA - (S' + A'PB)(R + D +
+  // B'PB)^-1 (S + B'PA) with dense products and a dense LU solve, against L L'.
+  Rng rng(1904);
+  for (int trial = 0; trial < 10; ++trial) {
+    FactorCase<12, 4> c(10, 0, rng);
+    const RiccatiIpmOptions opt;
+    detail::RiccatiIpmRun<12, 4> run(c.qp, c.sol, c.ws.stages, opt);
+    const double reg = 1e-10;
+    ASSERT_TRUE(run.factoriseFused(reg));
+    const int N = c.qp.horizon();
+    Eigen::MatrixXd P = c.qp.stage(N).Q;
+    EXPECT_LE(relDiff(Eigen::MatrixXd(c.ws.stages[N].L * c.ws.stages[N].L.transpose()), P), 1e-12);
+    for (int k = N - 1; k >= 1; --k) {
+      const auto& st = c.qp.stage(k);
+      const auto& w = c.ws.stages[k];
+      Eigen::VectorXd D(4);
+      for (int j = 0; j < 4; ++j)
+        D(j) = c.sol.lam_lbu[k](j) / w.t_lb(j) + c.sol.lam_ubu[k](j) / w.t_ub(j) + reg;
+      const Eigen::MatrixXd B = st.B, A = st.A;
+      const Eigen::MatrixXd H = Eigen::MatrixXd(st.R) + Eigen::MatrixXd(D.asDiagonal()) + B.transpose() * P * B;
+      const Eigen::MatrixXd G = Eigen::MatrixXd(st.S) + B.transpose() * P * A;
+      const Eigen::MatrixXd Pk =
+          Eigen::MatrixXd(st.Q) + A.transpose() * P * A - G.transpose() * H.partialPivLu().solve(G);
+      EXPECT_LE(relDiff(Eigen::MatrixXd(w.L * w.L.transpose()), Pk), 1e-10) << "trial " << trial << " stage " << k;
+      // Luu^-1 is the inverse factor of H.
+      const Eigen::MatrixXd Li = w.LuuInv;
+      EXPECT_LE(relDiff(Eigen::MatrixXd(Li * H * Li.transpose()), Eigen::MatrixXd(Eigen::MatrixXd::Identity(4, 4))),
+                1e-10);
+      P = Pk;
+    }
+  }
+}
+
+TEST(RiccatiFusedKernel, OneFinitenessCheckStillRejectsNanInfAndIndefiniteInputBlocks) {
+  Eigen::Matrix<double, 6, 6> spd = Eigen::Matrix<double, 6, 6>::Identity() * 2.0;
+  spd(0, 3) = spd(3, 0) = 0.5;
+  Eigen::Matrix<double, 6, 6> G = spd;
+  EXPECT_TRUE(detail::lowerCholeskyInPlace<6>(&G, 2, 1e-13));
+  for (const double bad : {std::nan(""), double{INFINITY}, -double{INFINITY}}) {
+    for (int pos = 0; pos < 6; ++pos) {
+      G = spd;
+      G(5, pos) = bad;  // lower triangle, last row: reached only at the last pivots
+      EXPECT_FALSE(detail::lowerCholeskyInPlace<6>(&G, 2, 1e-13)) << bad << " at " << pos;
+    }
+  }
+  G = spd;
+  G(1, 1) = -1.0;  // a strict (input) pivot that is not positive
+  EXPECT_FALSE(detail::lowerCholeskyInPlace<6>(&G, 2, 1e-13));
+  G = spd;
+  G(4, 4) = 0.0;  // a state pivot at zero: a zero row, as semiCholesky
+  EXPECT_TRUE(detail::lowerCholeskyInPlace<6>(&G, 2, 1e-13));
+  EXPECT_EQ(G(4, 4), 0.0);
+  EXPECT_EQ(G(5, 4), 0.0);
+}
+
+TEST(RiccatiFusedKernel, SolvesWithTheFusedAndTheReferenceKernelAgree) {
+  Rng rng(1905);
+  RiccatiIpmOptions fused_opt = RiccatiIpmOptions::precise();
+  fused_opt.fused_factorisation = true;
+  RiccatiIpmOptions ref_opt = fused_opt;
+  ref_opt.fused_factorisation = false;
+  const RiccatiIpm<12, 4> fused(fused_opt), ref(ref_opt);
+  for (int trial = 0; trial < 5; ++trial) {
+    const OcpQp<12, 4> qp = randomQp<12, 4>(20, 13, rng, 0.8);
+    OcpQpSolution<12, 4> a(qp), b(qp);
+    RiccatiIpmWorkspace<12, 4> wa(qp), wb(qp);
+    const OcpQpResult ra = fused.solve(qp, &a, &wa);
+    const OcpQpResult rb = ref.solve(qp, &b, &wb);
+    ASSERT_EQ(ra.status, Status::kOk) << ra.message;
+    ASSERT_EQ(rb.status, Status::kOk) << rb.message;
+    // At 1e-10 tolerances rounding may move the last iteration.
+    EXPECT_LE(std::abs(ra.iterations - rb.iterations), 1);
+    for (int k = 0; k < 20; ++k) EXPECT_LT((a.u[k] - b.u[k]).lpNorm<Eigen::Infinity>(), 1e-8) << "stage " << k;
+  }
+}
+
 }  // namespace
 }  // namespace kinojgm

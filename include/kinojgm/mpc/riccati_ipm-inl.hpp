@@ -8,6 +8,7 @@
 
 #include "kinojgm/core/timing.hpp"
 #include "kinojgm/mpc/riccati_ipm.hpp"
+#include "kinojgm/mpc/riccati_ipm_kernels.hpp"
 
 namespace kinojgm {
 
@@ -314,7 +315,38 @@ class RiccatiIpmRun {
   /// so it is positive definite by construction, and each P_k is carried as the
   /// Cholesky factor of its Schur complement. False only for non-finite data or an R
   /// that is not positive definite.
-  bool factorise(double reg) {
+  bool factorise(double reg) { return opt_.fused_factorisation ? factoriseFused(reg) : factoriseReference(reg); }
+
+  /// factorise() with the fused fixed-size kernel (detail::fusedRiccatiStage): the
+  /// same factors as factoriseReference() up to rounding.
+  bool factoriseFused(double reg) {
+    {
+      const auto& st = qp_.stage(N_);
+      Work& w = ws_[N_];
+      Eigen::Matrix<double, NX, NX> G = st.Q;
+      addSoftHessian(N_, st, &w, &G);
+      if (!lowerCholeskyInPlace<NX>(&G, 0, kTinyPivot)) return false;
+      w.L = G.template triangularView<Eigen::Lower>();
+    }
+    for (int k = N_ - 1; k >= 0; --k) {
+      const auto& st = qp_.stage(k);
+      Work& w = ws_[k];
+      w.d_lb = sol_.lam_lbu[k].cwiseQuotient(w.t_lb).cwiseProduct(w.mlb);
+      w.d_ub = sol_.lam_ubu[k].cwiseQuotient(w.t_ub).cwiseProduct(w.mub);
+      const VecU du = w.d_lb + w.d_ub + VecU::Constant(reg);
+      MatXX Qs = st.Q;  // x_0 is fixed: stage 0 needs no Q block
+      if (k > 0) addSoftHessian(k, st, &w, &Qs);
+      if (!fusedRiccatiStage<NX, NU>(ws_[k + 1].L, st.B, st.A, st.R, st.S, Qs, du, k > 0, kTinyPivot, &w.LuuInv,
+                                     &w.Lxu, &w.L))
+        return false;
+    }
+    return true;
+  }
+
+  /// The default per-stage factorisation (Eigen lazy products and semiCholesky),
+  /// also the reference of factoriseFused() in the tests
+  /// (RiccatiIpmOptions::fused_factorisation = false).
+  bool factoriseReference(double reg) {
     {
       const auto& st = qp_.stage(N_);
       Work& w = ws_[N_];

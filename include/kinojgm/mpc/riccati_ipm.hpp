@@ -44,6 +44,11 @@ struct RiccatiIpmOptions {
   double warm_start_floor{1e-3};
   /// Wall-time budget [s]; past it the solve stops with kTimeout. <= 0: none.
   double time_budget_s{0.0};
+  /// Per-stage factorisation kernel: false (default) the Eigen lazy-product one;
+  /// true the fused fixed-size kernel (detail::fusedRiccatiStage), an experiment
+  /// that is still about 1.8x slower per stage (docs/BENCHMARKS.md, "Hot kernels").
+  /// Both give the same factors up to rounding (tests/mpc_qp_test.cpp).
+  bool fused_factorisation{false};
 
   /// Ok, or kInvalidArgument naming the first invalid field.
   Check validate() const;
