@@ -25,8 +25,10 @@
 /// steps) and takes the same decisions as traceVoxels() for the same segment, ties
 /// at edges and corners included. The per-scan marks that make every voxel update
 /// once live in window-local order, so the walk never meets the ring's seams.
-/// Insertion costs one step per voxel crossed per ray (about 3.7 ns on a shared
-/// 2-core VM, 4.2-4.7x OctoMap's insertPointCloud; see docs/BENCHMARKS.md).
+/// Insertion costs one step per voxel crossed per ray. On CPUs with AVX2 the walk
+/// runs 8 rays at once (detail::walkRaysAvx2, chosen at run time, same decisions,
+/// same map bit for bit; VoxelMapParams::ray_kernel forces either walk): 1.1-1.4x
+/// the scalar walk, 6.0-6.6x OctoMap's insertPointCloud (docs/BENCHMARKS.md).
 ///
 /// Inflated layer and its guarantee. Each cell counts the occupied voxels u of the
 /// window with u - cell in the stencil S of VoxelMapParams::stencil (occupied cells
