@@ -25,8 +25,10 @@
 /// steps) and takes the same decisions as traceVoxels() for the same segment, ties
 /// at edges and corners included. The per-scan marks that make every voxel update
 /// once live in window-local order, so the walk never meets the ring's seams.
-/// Insertion costs one step per voxel crossed per ray (about 3.7 ns on a shared
-/// 2-core VM, 4.2-4.7x OctoMap's insertPointCloud; see docs/BENCHMARKS.md).
+/// Insertion costs one step per voxel crossed per ray. On CPUs with AVX2 the walk
+/// runs 8 rays at once (detail::walkRaysAvx2, chosen at run time, same decisions,
+/// same map bit for bit; VoxelMapParams::ray_kernel forces either walk): 1.1-1.4x
+/// the scalar walk, 6.0-6.6x OctoMap's insertPointCloud (docs/BENCHMARKS.md).
 ///
 /// Inflated layer and its guarantee. Each cell counts the occupied voxels u of the
 /// window with u - cell in the stencil S of VoxelMapParams::stencil (occupied cells
@@ -75,6 +77,7 @@
 #include "kinojgm/core/types.hpp"
 #include "kinojgm/map/distance_transform.hpp"
 #include "kinojgm/map/occupancy.hpp"
+#include "kinojgm/map/ray_walk.hpp"
 #include "kinojgm/map/voxel_map_params.hpp"
 #include "kinojgm/map/voxel_traversal.hpp"
 #include "kinojgm/world/obstacle_world.hpp"
@@ -111,6 +114,11 @@ class BasicVoxelMap {
   // ---------------------------------------------------------------- geometry
   const VoxelMapParams& params() const { return params_; }
   const Occupancy& occupancy() const { return occ_; }
+  /// The ray walk insertPointCloud() runs: kAvx2 or kScalar (params().ray_kernel
+  /// with kAuto resolved for this CPU).
+  RayKernel rayKernel() const {
+    return params_.ray_kernel != RayKernel::kScalar && detail::cpuHasAvx2() ? RayKernel::kAvx2 : RayKernel::kScalar;
+  }
   /// Voxel edge [m].
   double resolution() const { return res_; }
   /// Voxels per axis of the window.
@@ -403,17 +411,11 @@ class BasicVoxelMap {
     double range2{0.0};
   };
   // One ray walk in fixed-point crossing keys (see detail::Dda), over local linear
-  // indices.
-  struct RayLane {
-    std::int64_t kx, ky, kz;           // key of the next crossing per axis
-    std::int64_t dkx, dky, dkz;        // key step per axis
-    std::int64_t lastx, lasty, lastz;  // key of the last allowed crossing per axis
-    std::ptrdiff_t dlx, dly, dlz;      // local linear index step per axis
-    std::ptrdiff_t lin;                // current voxel (local linear index)
-    std::int64_t k_stop;               // key of the window exit, kDdaNever when the end is inside
-    bool hit;                          // a real return: its end voxel gets the hit
-  };
+  // indices; the same layout feeds the AVX2 kernel.
+  using RayLane = detail::RayWalk;
   bool setupRay(const RayContext& ctx, const Vec3& p, RayLane* lane, InsertStats* st) const;
+  void walkScalar(const RayContext& ctx, const Vec3* points, std::size_t n, InsertStats* st);
+  void walkAvx2(const RayContext& ctx, const Vec3* points, std::size_t n, InsertStats* st);
   void updateLocal(std::uint32_t lin, bool hit, InsertStats* st);
   void updateCell(std::size_t i, bool hit, InsertStats* st);
   void addStencil(std::size_t i, int delta);
@@ -443,7 +445,8 @@ class BasicVoxelMap {
   std::vector<Value> value_;
   std::vector<std::uint32_t> info_;  // count << 2 | CellState
   // Per scan, indexed by local linear index (z * ny + y) * nx + x: 0 untouched, 1
-  // miss queued, 2 hit queued; the lists hold local linear indices.
+  // miss queued, 2 hit queued; the lists hold local linear indices. Three bytes of
+  // padding past the last cell for the AVX2 walk's 4-byte gathers.
   std::vector<std::uint8_t> mark_;
   std::vector<std::uint32_t> hit_list_;
   std::vector<std::uint32_t> miss_list_;
