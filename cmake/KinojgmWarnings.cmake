@@ -7,8 +7,14 @@ target_compile_options(kinojgm_project_options INTERFACE -Wall -Wextra -Wpedanti
 if(KINOJGM_WERROR)
   target_compile_options(kinojgm_project_options INTERFACE -Werror)
 endif()
+# KINOJGM_SANITIZE: AddressSanitizer + UndefinedBehaviorSanitizer, every finding fatal.
+# float-cast-overflow (a NaN or out-of-range double cast to an integer) is named
+# explicitly: gcc's -fsanitize=undefined does not include it, and clang's does only
+# in some versions. With gcc, float-cast-overflow is still recoverable, so
+# -fno-sanitize-recover=all makes it fatal on both compilers.
 if(KINOJGM_SANITIZE)
+  set(KINOJGM_SANITIZE_FLAGS -fsanitize=address,undefined,float-cast-overflow)
   target_compile_options(kinojgm_project_options INTERFACE
-    -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
-  target_link_options(kinojgm_project_options INTERFACE -fsanitize=address,undefined)
+    ${KINOJGM_SANITIZE_FLAGS} -fno-omit-frame-pointer -fno-sanitize-recover=all)
+  target_link_options(kinojgm_project_options INTERFACE ${KINOJGM_SANITIZE_FLAGS})
 endif()
