@@ -1,6 +1,9 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
+#include <stdexcept>
+#include <string>
 
 #include "kinojgm/core/random.hpp"
 #include "kinojgm/world.hpp"
@@ -356,6 +359,52 @@ TEST(WorldStats, FootprintMatchesTheCylinderAreaWhenTheyDoNotOverlap) {
   const WorldStats s = computeStats(world);
   EXPECT_EQ(s.cylinders, 50u);
   EXPECT_NEAR(s.footprint_fraction, area / 1600.0, 0.002);
+}
+
+
+// ---------------------------------------------------------------------------
+// Issue 10: the bin-grid resource limit.
+
+TEST(ObstacleWorld, BoundsNeedingTooManyBinsThrowInvalidArgumentNotBadAlloc) {
+  // 1e6 m (bad_alloc before), 1e9 m (length_error) and 1e10 m (an undefined cast
+  // of 2e10 to int) all name the limit.
+  for (double half : {5e5, 5e8, 5e9}) {
+    try {
+      ObstacleWorld w(Aabb{Vec3(-half, -half, 0), Vec3(half, half, 5)});
+      ADD_FAILURE() << "no exception for half-size " << half;
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find("kMaxBins"), std::string::npos) << e.what();
+    }
+  }
+  // The same bounds with bins to match are fine (2000 x 2000 bins of 500 m).
+  ObstacleWorld coarse(Aabb{Vec3(-5e5, -5e5, 0), Vec3(5e5, 5e5, 5)}, 500.0);
+  EXPECT_TRUE(coarse.addCylinder({Vec2(0, 0), 1.0, 0, 5}));
+  EXPECT_TRUE(coarse.collides(Vec3(0.5, 0, 1), 0.1));
+  EXPECT_THROW(ObstacleWorld(Aabb{Vec3(0, 0, 0), Vec3(1, 1, 1)}, std::nan("")), std::invalid_argument);
+}
+
+TEST(ObstacleWorld, AnObstacleReachingFarBeyondTheBoundsIsAStatusAndAddsNothing) {
+  ObstacleWorld world(Aabb{Vec3(-10, -10, 0), Vec3(10, 10, 5)});
+  ASSERT_TRUE(world.addCylinder({Vec2(0, 0), 1.0, 0, 5}));
+  // Footprints of 2e9 m and 1e300 m overlap the bounds but would need a bin grid
+  // of 4e18 bins or more (std::length_error / bad_alloc before).
+  const Check c = world.addCylinder({Vec2(0, 0), 1e9, 0, 5});
+  EXPECT_EQ(c.status(), Status::kOutOfBounds);
+  EXPECT_NE(c.message().find("kMaxBins"), std::string::npos) << c.message();
+  EXPECT_EQ(world.addBox({Vec3(-1e300, -1, 0), Vec3(1e300, 1, 1)}).status(), Status::kOutOfBounds);
+  EXPECT_EQ(world.addBox({Vec3(-1, -1, 0), Vec3(1, 2e9, 1)}).status(), Status::kOutOfBounds);
+  EXPECT_EQ(world.numObstacles(), 1u);
+  EXPECT_EQ(world.cylinders().size(), 1u);
+  EXPECT_TRUE(world.boxes().empty());
+  // The world still answers as before.
+  EXPECT_TRUE(world.collides(Vec3(0.5, 0, 1), 0.1));
+  EXPECT_FALSE(world.collides(Vec3(5, 5, 1), 0.1));
+  EXPECT_NEAR(world.raycast(Vec3(5, 0, 1), Vec3(-1, 0, 0), 10), 4.0, 1e-12);
+  // A moderate overhang still grows the grid and is found by every query.
+  ASSERT_TRUE(world.addBox({Vec3(8, -2, 0), Vec3(40, 2, 1)}));
+  EXPECT_TRUE(world.collides(Vec3(30, 0, 0.5), 0.1));
+  EXPECT_NEAR(world.raycast(Vec3(20, 5, 0.5), Vec3(0, -1, 0), 10), 3.0, 1e-12);
+  EXPECT_EQ(world.raycast(Vec3(20, 5, 0.5), Vec3(0, -1, 0), 10), world.raycastBruteForce(Vec3(20, 5, 0.5), Vec3(0, -1, 0), 10));
 }
 
 }  // namespace

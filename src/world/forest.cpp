@@ -95,14 +95,21 @@ WorldStats computeStats(const ObstacleWorld& world) {
     }
   }
   const Aabb& b = world.bounds();
+  // 5 cm samples, at most kMaxSamples per axis (a coarser step on huge maps); the
+  // count is clamped as a double because casting an out-of-range one is undefined.
   constexpr double kStep = 0.05;
-  const int nx = std::max(1, static_cast<int>(b.size().x() / kStep));
-  const int ny = std::max(1, static_cast<int>(b.size().y() / kStep));
+  constexpr double kMaxSamples = 4096.0;
+  const double cx = std::clamp(std::floor(b.size().x() / kStep), 1.0, kMaxSamples);
+  const double cy = std::clamp(std::floor(b.size().y() / kStep), 1.0, kMaxSamples);
+  const int nx = static_cast<int>(cx);
+  const int ny = static_cast<int>(cy);
+  const double step_x = cx < kMaxSamples ? kStep : b.size().x() / cx;
+  const double step_y = cy < kMaxSamples ? kStep : b.size().y() / cy;
   const double z_mid = b.center().z();
   std::size_t covered = 0;
   for (int j = 0; j < ny; ++j) {
     for (int i = 0; i < nx; ++i) {
-      const Vec3 q(b.min.x() + (i + 0.5) * kStep, b.min.y() + (j + 0.5) * kStep, z_mid);
+      const Vec3 q(b.min.x() + (i + 0.5) * step_x, b.min.y() + (j + 0.5) * step_y, z_mid);
       if (world.distance(q, 1e-9) <= 0.0) ++covered;
     }
   }

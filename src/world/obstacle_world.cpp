@@ -124,10 +124,18 @@ ObstacleWorld::ObstacleWorld(const Aabb& bounds, double bin_size)
     throw std::invalid_argument("ObstacleWorld: bounds must be finite with positive extent");
   if (!(bin_size > 0.0) || !std::isfinite(bin_size))
     throw std::invalid_argument("ObstacleWorld: bin_size must be finite and > 0");
+  // Counted in floating point first: the cast of an out-of-range double is undefined.
+  const double nx = std::max(1.0, std::ceil(bounds.size().x() / bin_size));
+  const double ny = std::max(1.0, std::ceil(bounds.size().y() / bin_size));
+  if (!(nx * ny <= static_cast<double>(kMaxBins)))
+    throw std::invalid_argument("ObstacleWorld: bounds of " + std::to_string(bounds.size().x()) + " x " +
+                                std::to_string(bounds.size().y()) + " m with bin_size " + std::to_string(bin_size) +
+                                " m need more than ObstacleWorld::kMaxBins = " + std::to_string(kMaxBins) +
+                                " bins; use a larger bin_size");
   bins_.size = bin_size;
   bins_.origin = bounds.min.head<2>();
-  bins_.nx = std::max(1, static_cast<int>(std::ceil(bounds.size().x() / bin_size)));
-  bins_.ny = std::max(1, static_cast<int>(std::ceil(bounds.size().y() / bin_size)));
+  bins_.nx = static_cast<int>(nx);
+  bins_.ny = static_cast<int>(ny);
   bins_.cells.assign(static_cast<std::size_t>(bins_.nx) * bins_.ny, {});
 }
 
@@ -179,10 +187,10 @@ void ObstacleWorld::binRange(double xmin, double ymin, double xmax, double ymax,
   *j1 = clampIndex(std::floor((ymax - bins_.origin.y()) / bins_.size), bins_.ny);
 }
 
-void ObstacleWorld::ensureBinsCover(double xmin, double ymin, double xmax, double ymax) {
+Check ObstacleWorld::ensureBinsCover(double xmin, double ymin, double xmax, double ymax) {
   const double gx1 = bins_.origin.x() + bins_.nx * bins_.size;
   const double gy1 = bins_.origin.y() + bins_.ny * bins_.size;
-  if (xmin >= bins_.origin.x() && ymin >= bins_.origin.y() && xmax <= gx1 && ymax <= gy1) return;
+  if (xmin >= bins_.origin.x() && ymin >= bins_.origin.y() && xmax <= gx1 && ymax <= gy1) return ok();
   // Grow the grid (whole bins, one spare on each side) so that every obstacle lies
   // inside it: a ray or a query outside the grid then provably misses everything.
   const double s = bins_.size;
@@ -190,6 +198,10 @@ void ObstacleWorld::ensureBinsCover(double xmin, double ymin, double xmax, doubl
   const double ny0 = std::floor((std::min(ymin, bins_.origin.y()) - bins_.origin.y()) / s) - 1.0;
   const double nx1 = std::ceil((std::max(xmax, gx1) - bins_.origin.x()) / s) + 1.0;
   const double ny1 = std::ceil((std::max(ymax, gy1) - bins_.origin.y()) / s) + 1.0;
+  if (!((nx1 - nx0) * (ny1 - ny0) <= static_cast<double>(kMaxBins)))
+    return Error(Status::kOutOfBounds, "the obstacle's footprint reaches so far beyond the bounds that the bin grid "
+                                       "would need more than ObstacleWorld::kMaxBins = " +
+                                           std::to_string(kMaxBins) + " bins");
   bins_.origin += Vec2(nx0 * s, ny0 * s);
   bins_.nx = static_cast<int>(nx1 - nx0);
   bins_.ny = static_cast<int>(ny1 - ny0);
@@ -205,6 +217,7 @@ void ObstacleWorld::ensureBinsCover(double xmin, double ymin, double xmax, doubl
                      c.center_xy.y() + c.radius);
     }
   }
+  return ok();
 }
 
 void ObstacleWorld::insertIntoBins(std::uint32_t id, double xmin, double ymin, double xmax, double ymax) {
@@ -220,10 +233,10 @@ Check ObstacleWorld::addCylinder(const Cylinder& c) {
   const double ymin = c.center_xy.y() - c.radius, ymax = c.center_xy.y() + c.radius;
   if (xmax < bounds_.min.x() || xmin > bounds_.max.x() || ymax < bounds_.min.y() || ymin > bounds_.max.y())
     return Error(Status::kOutOfBounds, "cylinder footprint does not overlap the world bounds");
+  if (Check chk = ensureBinsCover(xmin, ymin, xmax, ymax); !chk) return Error(chk.status(), "cylinder: " + chk.message());
   const auto id = static_cast<std::uint32_t>(primitives_.size());
   cylinders_.push_back(c);
   primitives_.push_back({false, static_cast<std::uint32_t>(cylinders_.size() - 1)});
-  ensureBinsCover(xmin, ymin, xmax, ymax);
   insertIntoBins(id, xmin, ymin, xmax, ymax);
   fcl_->objects.push_back(makeFclCylinder(c));
   fcl_->manager.registerObject(fcl_->objects.back().get());
@@ -238,10 +251,11 @@ Check ObstacleWorld::addBox(const Box& b) {
   if (b.max.x() < bounds_.min.x() || b.min.x() > bounds_.max.x() || b.max.y() < bounds_.min.y() ||
       b.min.y() > bounds_.max.y())
     return Error(Status::kOutOfBounds, "box footprint does not overlap the world bounds");
+  if (Check chk = ensureBinsCover(b.min.x(), b.min.y(), b.max.x(), b.max.y()); !chk)
+    return Error(chk.status(), "box: " + chk.message());
   const auto id = static_cast<std::uint32_t>(primitives_.size());
   boxes_.push_back(b);
   primitives_.push_back({true, static_cast<std::uint32_t>(boxes_.size() - 1)});
-  ensureBinsCover(b.min.x(), b.min.y(), b.max.x(), b.max.y());
   insertIntoBins(id, b.min.x(), b.min.y(), b.max.x(), b.max.y());
   fcl_->objects.push_back(makeFclBox(b));
   fcl_->manager.registerObject(fcl_->objects.back().get());
@@ -379,7 +393,7 @@ double ObstacleWorld::raycast(const Vec3& origin, const Vec3& dir, double max_ra
   double t_delta[2];
   const int n_cells[2] = {bins_.nx, bins_.ny};
   for (int a = 0; a < 2; ++a) {
-    idx[a] = std::clamp(static_cast<int>(std::floor((start(a) - lo(a)) / s)), 0, n_cells[a] - 1);
+    idx[a] = static_cast<int>(std::clamp(std::floor((start(a) - lo(a)) / s), 0.0, n_cells[a] - 1.0));
     if (d(a) > 1e-15) {
       step[a] = 1;
       t_max[a] = (lo(a) + (idx[a] + 1) * s - origin(a)) / d(a);

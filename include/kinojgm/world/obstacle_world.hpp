@@ -59,8 +59,13 @@ struct FclScene;
 /// Queries are const and safe to call concurrently; adding obstacles is not.
 class ObstacleWorld {
  public:
+  /// Resource limit: the most bins of the 2-D grid (4,194,304, about 100 MB of empty
+  /// bins), at construction and when an obstacle reaching beyond the bounds grows it.
+  static constexpr std::int64_t kMaxBins = std::int64_t{1} << 22;
+
   /// @throws std::invalid_argument if bounds are not finite, or have zero or negative
-  /// extent, or bin_size is not > 0.
+  /// extent, or bin_size is not finite and > 0, or the bounds need more than kMaxBins
+  /// bins of bin_size (the message says so; use a larger bin_size).
   explicit ObstacleWorld(const Aabb& bounds, double bin_size = 1.0);
   ObstacleWorld(const ObstacleWorld& other);
   ObstacleWorld& operator=(const ObstacleWorld& other);
@@ -69,8 +74,9 @@ class ObstacleWorld {
   ~ObstacleWorld();
 
   /// Adds a cylinder. kInvalidArgument for non-finite values, radius <= 0 or
-  /// z_max <= z_min; kOutOfBounds if its footprint does not overlap the bounds.
-  /// Nothing is added on failure.
+  /// z_max <= z_min; kOutOfBounds if its footprint does not overlap the bounds, or
+  /// reaches so far beyond them that the bin grid would exceed kMaxBins. Nothing is
+  /// added on failure. Never throws.
   Check addCylinder(const Cylinder& c);
   /// Adds a box; same rules as addCylinder (max > min on every axis).
   Check addBox(const Box& b);
@@ -137,7 +143,8 @@ class ObstacleWorld {
   };
   double signedDistanceTo(std::uint32_t id, const Vec3& p) const;
   double rayHit(std::uint32_t id, const Vec3& o, const Vec3& d, double max_t) const;
-  void ensureBinsCover(double xmin, double ymin, double xmax, double ymax);
+  // Grows the bin grid to cover the footprint; kOutOfBounds (grid unchanged) past kMaxBins.
+  Check ensureBinsCover(double xmin, double ymin, double xmax, double ymax);
   void insertIntoBins(std::uint32_t id, double xmin, double ymin, double xmax, double ymax);
   void binRange(double xmin, double ymin, double xmax, double ymax, int* i0, int* j0, int* i1,
                 int* j1) const;
