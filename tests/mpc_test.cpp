@@ -6,6 +6,7 @@
 #include <Eigen/Dense>
 #include <cmath>
 #include <cstdio>
+#include <string>
 #include <vector>
 
 #include "kinojgm/core/random.hpp"
@@ -915,6 +916,52 @@ TEST(Mpc, RealTimeIterationAndFullSqpWithPolytopesDoNotAllocate) {
   const MpcSolution& full = mpc.solve(plant.state(), Vec3::Zero());
   EXPECT_EQ(counter.count(), 0);
   EXPECT_EQ(full.status, Status::kOk);
+}
+
+
+// ---------------------------------------------------------------------------
+// Issue 10: cost() of plans of the wrong size, and the horizon limit.
+
+TEST(Mpc, CostOfAPlanOfTheWrongSizeIsInvalidNotAnOutOfBoundsRead) {
+  MpcOptions opt;
+  Mpc<> mpc(opt);
+  const Lemniscate lem;
+  std::vector<State> X(opt.horizon + 1, QuadrotorModel<>::hoverState(lem.position(0.0)));
+  std::vector<Mpc<>::Input> U(opt.horizon, Mpc<>::Input::Constant(1.0));
+  EXPECT_EQ(mpc.cost(X, U).status(), Status::kInvalidArgument);  // No reference yet.
+  ASSERT_TRUE(mpc.setReference(lem.window(0.0, opt.horizon, opt.dt)));
+  const Result<double> c = mpc.cost(X, U);
+  ASSERT_TRUE(c) << c.message();
+  EXPECT_TRUE(std::isfinite(*c));
+  EXPECT_GT(*c, 0.0);
+  // Short, long, empty: a status naming the sizes (ASan found a heap read past X).
+  const std::vector<State> shortX(X.begin(), X.begin() + 3);
+  const Result<double> r = mpc.cost(shortX, U);
+  EXPECT_EQ(r.status(), Status::kInvalidArgument);
+  EXPECT_NE(r.message().find("expected 21 states and 20 inputs, got 3 and 20"), std::string::npos) << r.message();
+  EXPECT_EQ(mpc.cost(X, std::vector<Mpc<>::Input>(U.begin(), U.end() - 1)).status(), Status::kInvalidArgument);
+  EXPECT_EQ(mpc.cost({}, {}).status(), Status::kInvalidArgument);
+  std::vector<State> longX = X;
+  longX.push_back(X.back());
+  EXPECT_EQ(mpc.cost(longX, U).status(), Status::kInvalidArgument);
+  std::vector<State> nanX = X;
+  nanX[5](0) = NAN;
+  EXPECT_EQ(mpc.cost(nanX, U).status(), Status::kInvalidArgument);
+  // The solver's own plan costs what it reports.
+  const MpcSolution& sol = mpc.solve(QuadrotorModel<>::hoverState(lem.position(0.0)), Vec3::Zero());
+  ASSERT_EQ(sol.status, Status::kOk) << sol.message;
+  EXPECT_EQ(mpc.cost(sol.x, sol.u).value(), sol.cost);
+}
+
+TEST(Mpc, AHorizonAboveTheLimitIsRefusedBeforeAllocating) {
+  MpcOptions o;
+  o.horizon = MpcOptions::kMaxHorizon;
+  EXPECT_TRUE(o.validate());
+  o.horizon = 1000000;  // Was accepted, then bad_alloc while sizing the buffers.
+  const Check c = o.validate();
+  EXPECT_EQ(c.status(), Status::kInvalidArgument);
+  EXPECT_NE(c.message().find("horizon must be in [1, 1000]"), std::string::npos) << c.message();
+  EXPECT_THROW((Mpc<>{o}), std::invalid_argument);
 }
 
 }  // namespace

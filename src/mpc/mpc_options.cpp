@@ -18,7 +18,8 @@ Check MpcWeights::validate() const {
 }
 
 Check MpcOptions::validate() const {
-  if (horizon < 1) return bad("horizon must be >= 1");
+  if (horizon < 1 || horizon > kMaxHorizon)
+    return bad("horizon must be in [1, " + std::to_string(kMaxHorizon) + "], got " + std::to_string(horizon));
   if (!std::isfinite(dt) || dt <= 0.0 || dt > 1.0) return bad("dt must be in (0, 1] s");
   if (Check c = stage_weights.validate(); !c) return bad("stage_weights: " + c.message());
   if (Check c = terminal_weights.validate(); !c) return bad("terminal_weights: " + c.message());

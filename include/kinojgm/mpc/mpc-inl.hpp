@@ -216,7 +216,20 @@ double Mpc<Residual>::softPenalty(int k, const State& x, double* sum, double* ma
 }
 
 template <class Residual>
-double Mpc<Residual>::cost(const std::vector<State>& X, const std::vector<Input>& U) const {
+Result<double> Mpc<Residual>::cost(const std::vector<State>& X, const std::vector<Input>& U) const {
+  if (!has_reference_) return Error(Status::kInvalidArgument, "Mpc::cost: no reference set");
+  if (static_cast<int>(X.size()) != N_ + 1 || static_cast<int>(U.size()) != N_)
+    return Error(Status::kInvalidArgument, "Mpc::cost: expected " + std::to_string(N_ + 1) + " states and " +
+                                               std::to_string(N_) + " inputs, got " + std::to_string(X.size()) +
+                                               " and " + std::to_string(U.size()));
+  for (int k = 0; k <= N_; ++k)
+    if (!X[k].allFinite() || (k < N_ && !U[k].allFinite()))
+      return Error(Status::kInvalidArgument, "Mpc::cost: stage " + std::to_string(k) + " is not finite");
+  return objective(X, U);
+}
+
+template <class Residual>
+double Mpc<Residual>::objective(const std::vector<State>& X, const std::vector<Input>& U) const {
   double c = 0.0;
   for (int k = 0; k <= N_; ++k) {
     c += stateCost(k, X[k]);
@@ -298,7 +311,7 @@ template <class Residual>
 double Mpc<Residual>::merit(const std::vector<State>& X, const std::vector<Input>& U, double nu) const {
   double gaps = 0.0;
   for (int k = 0; k < N_; ++k) gaps += mpc::boxMinus(predict(X[k], U[k]), X[k + 1]).template lpNorm<1>();
-  return cost(X, U) + nu * gaps;
+  return objective(X, U) + nu * gaps;
 }
 
 template <class Residual>
@@ -376,7 +389,7 @@ void Mpc<Residual>::writeSolution(Status status, const char* message, bool fallb
   sol_.slack_max = 0.0;
   if (has_reference_) {
     for (int k = 1; k <= N_; ++k) softPenalty(k, X_[k], &sol_.slack_sum, &sol_.slack_max);
-    sol_.cost = cost(X_, U_);
+    sol_.cost = objective(X_, U_);
   }
 }
 

@@ -184,11 +184,15 @@ class Mpc {
   /// (pi: dynamics, lam_lbu / lam_ubu: input bounds, lam_g / lam_s: soft rows).
   const QpSolution& qpSolution() const { return qp_sol_; }
   /// The NLP objective (cost plus soft penalties) of a plan x_0..x_N, u_0..u_{N-1}
-  /// against the current reference and polytopes. Requires a reference.
-  double cost(const std::vector<State>& x, const std::vector<Input>& u) const;
+  /// against the current reference and polytopes. kInvalidArgument when no
+  /// reference is set, x does not hold N + 1 states or u N inputs, or an entry is
+  /// NaN or infinite.
+  Result<double> cost(const std::vector<State>& x, const std::vector<Input>& u) const;
 
  private:
   static const MpcOptions& validated(const MpcOptions& o);
+  // cost() without its checks (the solver's own plans have the right sizes).
+  double objective(const std::vector<State>& x, const std::vector<Input>& u) const;
   void initialiseFromReference();
   bool linearise(const Vec3& e_f);
   void stageCost(int k, const State& x, typename Qp::Stage* st) const;

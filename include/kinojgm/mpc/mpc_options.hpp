@@ -30,7 +30,12 @@ struct MpcWeights {
 /// rotor thrusts) and weights tuned for the hummingbird of QuadrotorParams on
 /// trajectories up to 3 m/s; every field is documented with its unit.
 struct MpcOptions {
-  int horizon{20};          ///< Number of shooting intervals N, >= 1.
+  /// Number of shooting intervals N, in [1, kMaxHorizon].
+  int horizon{20};
+  /// Resource limit on the horizon: every buffer of Mpc (states, inputs, QP
+  /// stages, Riccati workspace) grows linearly with N, so validate() refuses an N
+  /// above 1000 (50 s at T_s = 50 ms) before anything is allocated.
+  static constexpr int kMaxHorizon = 1000;
   double dt{0.05};          ///< Shooting interval T_s [s] (one RK4 step each).
   MpcWeights stage_weights{};     ///< State weights of stages 0..N-1.
   /// State weights of the terminal stage N (heavier, standing in for the cost beyond
