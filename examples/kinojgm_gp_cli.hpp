@@ -16,16 +16,26 @@
 // rows. --fixed-hyper skips the optimisation and uses exactly the given
 // hyper-parameters in the paper's parametrisation, on unstandardised data.
 // predict: the query CSV holds the model's input columns (matched by name when the
-// model knows them, else by position); the output has columns mean,variance (the
-// latent variance; --with-noise adds sigma_n^2).
+// model knows them; by position only when the model has no names, or the header
+// shares none of them and has exactly D columns); the output has columns
+// mean,variance (the latent variance; --with-noise adds sigma_n^2).
+//
+// Limits: an exact model holds at most GpOptions::max_exact_samples (10000) rows;
+// fit refuses more without --inducing, predict refuses such a model file. --out
+// must not name an existing non-regular file (device, FIFO, symbolic link,
+// directory). A fit whose likelihood evaluations are estimated to take more than a
+// few seconds prints the estimate and then a progress line every few seconds to
+// the error stream.
 //
 // Exit status: 0 success, 1 failure (I/O, bad data, numerical), 2 usage error.
 
 #include <cmath>
 #include <cstdint>
 #include <cstdlib>
+#include <filesystem>
 #include <ostream>
 #include <string>
+#include <system_error>
 #include <type_traits>
 #include <vector>
 
@@ -62,6 +72,17 @@ inline bool parseInt(const std::string& s, long long* out) {
   const long long v = std::strtoll(s.c_str(), &end, 10);
   if (end != s.c_str() + s.size()) return false;
   *out = v;
+  return true;
+}
+
+// The --out check of the library's writers (kinojgm::detail::writeTextFile), made
+// before any work: an existing path that is not a regular file is refused.
+inline bool refuseOutput(const std::string& path, const char* command, std::ostream& err) {
+  std::error_code ec;
+  const std::filesystem::file_status st = std::filesystem::symlink_status(path, ec);
+  if (ec || !std::filesystem::exists(st) || std::filesystem::is_regular_file(st)) return false;
+  err << "kinojgm-gp " << command << ": --out '" << path
+      << "' exists and is not a regular file (a device, FIFO, symbolic link or directory); refusing to replace it\n";
   return true;
 }
 
@@ -128,6 +149,13 @@ int runFit(const FitArgs& a, const CsvTable& table, std::ostream& out, std::ostr
     gopt.noise_sigma = a.sigma_n;
   }
 
+  // Refuse early (before any O(N^2) work) an exact model larger than the limit.
+  if (a.inducing == 0 && N > gopt.max_exact_samples) {
+    err << "kinojgm-gp fit: " << N << " rows are more than an exact GP holds (GpOptions::max_exact_samples = "
+        << gopt.max_exact_samples << ": 8 N^2 bytes, O(N^3) time); use a sparse model, e.g. --inducing 200\n";
+    return 1;
+  }
+
   // The exact GP that fixes (or learns) the hyper-parameters and the standardisation.
   GaussianProcess<Kernel> gp(kernel, gopt);
   double lml = std::nan("");
@@ -149,6 +177,28 @@ int runFit(const FitArgs& a, const CsvTable& table, std::ostream& out, std::ostr
     h.restarts = a.restarts;
     h.seed = a.seed;
     h.max_evaluations = a.max_evaluations;
+    // Estimate from one timed evaluation (with gradient, as L-BFGS calls it); long
+    // fits get the estimate up front and a progress line every few seconds.
+    Stopwatch probe;
+    Eigen::VectorXd g;
+    static_cast<void>(gp.logMarginalLikelihood(gp.logHyperparameters(), &g));
+    const double per_eval = probe.seconds();
+    const int max_evals = (a.restarts + 1) * a.max_evaluations;
+    constexpr double kReportAbove = 5.0;  // [s]
+    if (per_eval * max_evals > kReportAbove) {
+      err << "kinojgm-gp fit: hyper-parameters on " << yh.size() << " rows: about " << per_eval
+          << " s per likelihood evaluation, at most " << max_evals << " evaluations (up to about "
+          << static_cast<long long>(per_eval * max_evals) << " s; --hyper-samples, --restarts and "
+          << "--max-evaluations bound it)\n";
+      double last = 0.0;
+      h.progress = [&err, last](const HyperOptProgress& p) mutable {
+        if (p.seconds - last < kReportAbove) return;
+        last = p.seconds;
+        err << "kinojgm-gp fit: start " << p.start + 1 << "/" << p.num_starts << ", " << p.evaluations << "/"
+            << p.max_evaluations << " evaluations, best log likelihood " << p.best_log_marginal_likelihood << ", "
+            << static_cast<long long>(p.seconds) << " s\n";
+      };
+    }
     const HyperOptReport r = gp.optimizeHyperparameters(h);
     if (!r.usable()) {
       err << "kinojgm-gp fit: " << r.message << "\n";
@@ -220,12 +270,14 @@ int runFit(const FitArgs& a, const CsvTable& table, std::ostream& out, std::ostr
 template <class Model>
 int writePredictions(const Model& m, const Eigen::MatrixXd& Q, const PredictArgs& a, std::ostream& out,
                      std::ostream& err) {
-  Eigen::MatrixXd res(Q.rows(), 2);
-  const double noise = a.with_noise ? m.noiseVariance() : 0.0;
-  for (Eigen::Index i = 0; i < Q.rows(); ++i) {
-    res(i, 0) = m.mean(Q.row(i));
-    res(i, 1) = m.variance(Q.row(i)) + noise;
+  Eigen::VectorXd mean, variance;
+  if (Check c = m.predict(Q, &mean, &variance); !c) {
+    err << "kinojgm-gp predict: " << c.message() << "\n";
+    return 1;
   }
+  Eigen::MatrixXd res(Q.rows(), 2);
+  res.col(0) = mean;
+  res.col(1) = variance.array() + (a.with_noise ? m.noiseVariance() : 0.0);
   if (Check c = writeCsv(a.out, {"mean", "variance"}, res); !c) {
     err << "kinojgm-gp predict: " << c.message() << "\n";
     return 1;
@@ -235,19 +287,19 @@ int writePredictions(const Model& m, const Eigen::MatrixXd& Q, const PredictArgs
 }
 
 template <class Kernel>
-int runPredict(const PredictArgs& a, const ModelSummary& s, const Eigen::MatrixXd& Q, std::ostream& out,
-               std::ostream& err) {
-  if (s.type == ModelType::kGaussianProcess) {
+int runPredict(const PredictArgs& a, const kinojgm::detail::ParsedModel& m, const Eigen::MatrixXd& Q,
+               std::ostream& out, std::ostream& err) {
+  if (m.summary.type == ModelType::kGaussianProcess) {
     GpOptions o;
     o.allow_duplicate_inputs = true;
-    Result<GaussianProcess<Kernel>> gp = loadGaussianProcess<Kernel>(a.model, nullptr, o);
+    Result<GaussianProcess<Kernel>> gp = kinojgm::detail::gaussianProcessFromRecord<Kernel>(m.record, nullptr, o);
     if (!gp) {
-      err << "kinojgm-gp predict: " << gp.message() << "\n";
+      err << "kinojgm-gp predict: " << a.model << ": " << gp.message() << "\n";
       return 1;
     }
     return writePredictions(*gp, Q, a, out, err);
   }
-  Result<SparseGaussianProcess<Kernel>> sp = loadSparseGaussianProcess<Kernel>(a.model);
+  Result<SparseGaussianProcess<Kernel>> sp = kinojgm::detail::sparseFromRecord<Kernel>(m.record);
   if (!sp) {
     err << "kinojgm-gp predict: " << sp.message() << "\n";
     return 1;
@@ -353,6 +405,7 @@ inline int fitCommand(const std::vector<std::string>& args, std::ostream& out, s
     err << "kinojgm-gp fit: --data and --out are required\n" << gpToolUsage();
     return 2;
   }
+  if (refuseOutput(a.out, "fit", err)) return 1;
   if (any_hyper && !a.fixed) {
     err << "kinojgm-gp fit: --sigma-f, --length-scale, --alpha and --sigma-n require --fixed-hyper\n";
     return 2;
@@ -405,11 +458,20 @@ inline int predictCommand(const std::vector<std::string>& args, std::ostream& ou
     err << "kinojgm-gp predict: --model, --query and --out are required\n" << gpToolUsage();
     return 2;
   }
-  Result<ModelSummary> s = inspectModel(a.model);
-  if (!s) {
-    err << "kinojgm-gp predict: " << s.message() << "\n";
+  if (refuseOutput(a.out, "predict", err)) return 1;
+  // The model file is read and parsed once.
+  Result<std::string> text = kinojgm::detail::readTextFile(a.model);
+  if (!text) {
+    err << "kinojgm-gp predict: " << text.message() << "\n";
     return 1;
   }
+  Result<kinojgm::detail::ParsedModel> parsed = kinojgm::detail::parseModelJson(*text);
+  if (!parsed) {
+    err << "kinojgm-gp predict: " << a.model << ": " << parsed.message() << "\n";
+    return 1;
+  }
+  text = std::string();  // The parsed model is all that is needed from here on.
+  const ModelSummary* s = &parsed->summary;
   if (s->type == ModelType::kResidualModel) {
     err << "kinojgm-gp predict: " << a.model
         << " holds a residual_model (three GPs over the vehicle state); use the C++ API (loadResidualModel)\n";
@@ -423,8 +485,18 @@ inline int predictCommand(const std::vector<std::string>& args, std::ostream& ou
   const int D = s->input_dim;
   Eigen::MatrixXd Q(q->values.rows(), D);
   const std::vector<std::string>& names = s->info.input_names;
-  bool by_name = !names.empty();
-  for (const std::string& n : names) by_name = by_name && q->columnIndex(n) >= 0;
+  int matched = 0;
+  for (const std::string& n : names) matched += q->columnIndex(n) >= 0 ? 1 : 0;
+  const bool by_name = !names.empty() && matched == static_cast<int>(names.size());
+  if (matched > 0 && !by_name) {
+    // Some names match: matching the rest by position would feed one input's values
+    // to another (a "vy,speed" query for a vx,vy model would use vy as vx).
+    err << "kinojgm-gp predict: " << a.query << " names only " << matched << " of the model's inputs; missing:";
+    for (const std::string& n : names)
+      if (q->columnIndex(n) < 0) err << " '" << n << "'";
+    err << "\n";
+    return 1;
+  }
   if (by_name) {
     for (int d = 0; d < D; ++d) Q.col(d) = q->values.col(q->columnIndex(names[static_cast<std::size_t>(d)]));
   } else if (static_cast<int>(q->columns.size()) == D) {
@@ -442,8 +514,8 @@ inline int predictCommand(const std::vector<std::string>& args, std::ostream& ou
     err << D << " input column(s)\n";
     return 1;
   }
-  return s->kernel == KernelKind::kRationalQuadratic ? runPredict<RationalQuadraticKernel>(a, *s, Q, out, err)
-                                                      : runPredict<SquaredExponentialKernel>(a, *s, Q, out, err);
+  return s->kernel == KernelKind::kRationalQuadratic ? runPredict<RationalQuadraticKernel>(a, *parsed, Q, out, err)
+                                                      : runPredict<SquaredExponentialKernel>(a, *parsed, Q, out, err);
 }
 
 }  // namespace detail

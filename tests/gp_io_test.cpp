@@ -3,9 +3,11 @@
 #include <gtest/gtest.h>
 
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <string>
+#include <system_error>
 #include <vector>
 
 #include "../examples/kinojgm_gp_cli.hpp"
@@ -131,7 +133,8 @@ TEST(ModelFile, ResidualModelRoundTripsBitIdentically) {
   o.hyper.restarts = 0;
   o.hyper.max_evaluations = 40;
   ResidualModel m(o);
-  ASSERT_TRUE(m.fit(log));
+  const auto fr = m.fit(log);
+  ASSERT_TRUE(fr.ok()) << fr.message;
   const std::string path = tempPath("residual.json");
   ASSERT_TRUE(saveModel(path, m));
   const Result<ResidualModel> back = loadResidualModel(path);
@@ -406,6 +409,203 @@ TEST(KinojgmGpTool, ReportsClearErrors) {
   writeFile(q2, "a,b\n1,2\n");
   EXPECT_EQ(tool({"predict", "--model", model, "--query", q2, "--out", tempPath("p2.csv")}).code, 0);
   EXPECT_EQ(tool({"--help"}).code, 0);
+}
+
+
+// ---------------------------------------------------------------------------
+// Issue 10: resource limits and contract gaps of the model files, CSV and tool.
+
+// An exact-GP model file with n training points of one input, built as text (not
+// through the library) so that it can exceed the limits the library enforces.
+std::string exactModelJson(int n, double jitter = 0.0, const std::string& names = "") {
+  std::string s = "{\"format\": \"kinojgm-gp\", \"version\": 1, \"type\": \"gaussian_process\",\n";
+  s += "\"kernel\": {\"kind\": \"rational_quadratic\", \"sigma_f\": 1, \"length_scales\": [1], \"alpha\": 1},\n";
+  s += "\"noise_sigma\": 0.1,\n";
+  s += "\"standardization\": {\"input_mean\": [0], \"input_scale\": [1], \"output_mean\": 0, \"output_scale\": 1},\n";
+  if (!names.empty()) s += "\"input_names\": " + names + ",\n";
+  s += "\"jitter\": " + std::to_string(jitter) + ",\n\"training_inputs\": [";
+  for (int i = 0; i < n; ++i) s += (i ? ",[" : "[") + std::to_string(i) + "]";
+  s += "],\n\"training_targets\": [";
+  for (int i = 0; i < n; ++i) s += (i ? ",0" : "0");
+  s += "]}\n";
+  return s;
+}
+
+TEST(ModelFile, AnExactModelAboveTheSampleLimitIsRefusedBeforeAllocating) {
+  ASSERT_TRUE(gaussianProcessFromJson<RationalQuadraticKernel>(exactModelJson(5)));
+  // 10001 points at the default limit of 10000 (the file is small: 120 kB; the
+  // factor would take 800 MB and the load O(N^3)).
+  const auto big = gaussianProcessFromJson<RationalQuadraticKernel>(exactModelJson(10001));
+  EXPECT_EQ(big.status(), Status::kInvalidArgument);
+  EXPECT_NE(big.message().find("10001 training points"), std::string::npos) << big.message();
+  EXPECT_NE(big.message().find("--inducing"), std::string::npos) << big.message();
+  // The limit is the caller's option, also with a max_samples window.
+  GpOptions o;
+  o.max_exact_samples = 4;
+  EXPECT_EQ(gaussianProcessFromJson<RationalQuadraticKernel>(exactModelJson(5), nullptr, o).status(),
+            Status::kInvalidArgument);
+  o.max_samples = 3;  // Would be widened to 5 > 4: must not throw from the GP constructor.
+  EXPECT_EQ(gaussianProcessFromJson<RationalQuadraticKernel>(exactModelJson(5), nullptr, o).status(),
+            Status::kInvalidArgument);
+}
+
+TEST(ModelFile, ADocumentWithTooManyValuesIsRefusedWithoutParsingIt) {
+  // 4,194,305 numbers in 8 MB: at ~125 bytes per parsed value this was 0.5 GB.
+  std::string huge = "{\"a\": [0";
+  huge.reserve(2 * detail::kMaxTextFileBytes / 64);
+  for (std::size_t i = 0; i < (std::size_t{1} << 22); ++i) huge += ",0";
+  huge += "]}";
+  const auto r = sparseGaussianProcessFromJson<RationalQuadraticKernel>(huge);
+  EXPECT_EQ(r.status(), Status::kParseError);
+  EXPECT_NE(r.message().find("values (the model-file limit)"), std::string::npos) << r.message();
+  // Commas inside strings are not values.
+  std::string strings = "{\"format\": \"" + std::string(5000, ',') + "\"}";
+  const auto s = sparseGaussianProcessFromJson<RationalQuadraticKernel>(strings);
+  EXPECT_NE(s.message().find("format is"), std::string::npos) << s.message();
+}
+
+TEST(ModelFile, AHugeJitterOrDuplicateInputNamesAreRefused) {
+  EXPECT_TRUE(gaussianProcessFromJson<RationalQuadraticKernel>(exactModelJson(5, 1e-6)));
+  const auto j = gaussianProcessFromJson<RationalQuadraticKernel>(exactModelJson(5, 1e308));
+  EXPECT_EQ(j.status(), Status::kParseError);
+  EXPECT_NE(j.message().find("jitter must be in [0, sigma_f^2]"), std::string::npos) << j.message();
+  EXPECT_TRUE(gaussianProcessFromJson<RationalQuadraticKernel>(exactModelJson(5, 0.0, "[\"vx\"]")));
+  // A two-input model with one name repeated.
+  std::string two = smallSparseJson();
+  const std::size_t p = two.find("\"noise_sigma\"");
+  ASSERT_NE(p, std::string::npos);
+  two.insert(p, "\"input_names\": [\"vx\", \"vx\"], ");
+  const auto d = sparseGaussianProcessFromJson<RationalQuadraticKernel>(two);
+  EXPECT_EQ(d.status(), Status::kParseError);
+  EXPECT_NE(d.message().find("'vx' appears twice"), std::string::npos) << d.message();
+}
+
+TEST(ModelFile, InspectionReadsTheSameSummaryAsTheModel) {
+  const auto s = inspectModelJson(exactModelJson(5, 0.0, "[\"speed\"]"));
+  ASSERT_TRUE(s) << s.message();
+  EXPECT_EQ(s->type, ModelType::kGaussianProcess);
+  EXPECT_EQ(s->input_dim, 1);
+  ASSERT_EQ(s->info.input_names.size(), 1u);
+  EXPECT_EQ(s->info.input_names[0], "speed");
+  const auto parsed = detail::parseModelJson(smallSparseJson());
+  ASSERT_TRUE(parsed) << parsed.message();
+  EXPECT_EQ(parsed->summary.type, ModelType::kSparseGaussianProcess);
+  EXPECT_EQ(parsed->summary.input_dim, 2);
+  EXPECT_TRUE(detail::sparseFromRecord<RationalQuadraticKernel>(parsed->record));
+}
+
+TEST(ModelFile, WritersRefuseToReplaceWhatIsNotARegularFile) {
+  const std::string target = tempPath("link_target.txt");
+  writeFile(target, "keep me\n");
+  const std::string link = tempPath("link.json");
+  std::remove(link.c_str());
+  std::error_code ec;
+  std::filesystem::create_symlink(target, link, ec);
+  ASSERT_FALSE(ec) << ec.message();
+  const Check c = detail::writeTextFile(link, "x");
+  EXPECT_EQ(c.status(), Status::kIoError);
+  EXPECT_NE(c.message().find("not a regular file (a symbolic link)"), std::string::npos) << c.message();
+  EXPECT_TRUE(std::filesystem::is_symlink(std::filesystem::symlink_status(link)));
+  EXPECT_EQ(detail::readTextFile(target).value(), "keep me\n");
+  // A device node (read-only check: /dev/null is never opened for writing).
+  const Check dev = writeCsv("/dev/null", {"a"}, MatrixXd::Zero(1, 1));
+  EXPECT_EQ(dev.status(), Status::kIoError);
+  EXPECT_NE(dev.message().find("a device, FIFO or socket"), std::string::npos) << dev.message();
+  // A directory.
+  EXPECT_EQ(detail::writeTextFile(::testing::TempDir(), "x").status(), Status::kIoError);
+  // A regular file is replaced as before.
+  EXPECT_TRUE(detail::writeTextFile(target, "new\n"));
+  EXPECT_EQ(detail::readTextFile(target).value(), "new\n");
+  std::remove(link.c_str());
+}
+
+TEST(CsvTable, SignsAndMagnitudesAtTheEdgesOfTheDoubleRange) {
+  auto parse1 = [](const std::string& cell) { return parseCsv("a\n" + cell + "\n"); };
+  ASSERT_TRUE(parse1("+1"));
+  EXPECT_EQ(parse1("+1")->values(0, 0), 1.0);
+  EXPECT_EQ(parse1("-1")->values(0, 0), -1.0);
+  for (const char* bad : {"+-1", "++1", "-+1", "--1", "+", "-"}) {
+    const auto r = parse1(bad);
+    EXPECT_EQ(r.status(), Status::kParseError) << bad;
+    EXPECT_NE(r.message().find("is not a number"), std::string::npos) << bad << ": " << r.message();
+  }
+  // Below the double range: rounds to 0 (or a subnormal), as strtod does.
+  ASSERT_TRUE(parse1("1e-400")) << parse1("1e-400").message();
+  EXPECT_EQ(parse1("1e-400")->values(0, 0), 0.0);
+  EXPECT_EQ(parse1("-1e-400")->values(0, 0), 0.0);
+  EXPECT_EQ(parse1("4e-320")->values(0, 0), 4e-320);
+  // Above it: a parse error that says so.
+  const auto over = parse1("1e400");
+  EXPECT_EQ(over.status(), Status::kParseError);
+  EXPECT_NE(over.message().find("beyond the range of a double"), std::string::npos) << over.message();
+}
+
+TEST(KinojgmGpTool, AQueryNamingOnlySomeInputsIsRefused) {
+  const std::string csv = writeTrainingCsv("train_names.csv", 20, 11);
+  const std::string model = tempPath("names_model.json");
+  ASSERT_EQ(tool({"fit", "--data", csv, "--out", model, "--restarts", "0"}).code, 0);
+  // "vy,speed" for a vx,vy model: vy must not be used as vx by position.
+  const std::string q = tempPath("q_partial.csv");
+  writeFile(q, "vy,speed\n1,2\n");
+  const ToolRun r = tool({"predict", "--model", model, "--query", q, "--out", tempPath("p_partial.csv")});
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("names only 1 of the model's inputs; missing: 'vx'"), std::string::npos) << r.err;
+  // The full set in another order is matched by name.
+  const std::string q2 = tempPath("q_swapped.csv");
+  writeFile(q2, "vy,vx\n2,1\n");
+  const std::string q3 = tempPath("q_ordered.csv");
+  writeFile(q3, "vx,vy\n1,2\n");
+  ASSERT_EQ(tool({"predict", "--model", model, "--query", q2, "--out", tempPath("p_swapped.csv")}).code, 0);
+  ASSERT_EQ(tool({"predict", "--model", model, "--query", q3, "--out", tempPath("p_ordered.csv")}).code, 0);
+  EXPECT_EQ(readCsv(tempPath("p_swapped.csv"))->values, readCsv(tempPath("p_ordered.csv"))->values);
+}
+
+TEST(KinojgmGpTool, OutputsThatAreNotRegularFilesAreRefusedBeforeAnyWork) {
+  const std::string csv = writeTrainingCsv("train_out.csv", 20, 12);
+  const ToolRun fit = tool({"fit", "--data", csv, "--out", "/dev/null"});
+  EXPECT_EQ(fit.code, 1);
+  EXPECT_NE(fit.err.find("exists and is not a regular file"), std::string::npos) << fit.err;
+  const std::string model = tempPath("out_model.json");
+  ASSERT_EQ(tool({"fit", "--data", csv, "--out", model, "--restarts", "0"}).code, 0);
+  const std::string q = tempPath("q_out.csv");
+  writeFile(q, "vx,vy\n1,2\n");
+  const ToolRun pred = tool({"predict", "--model", model, "--query", q, "--out", ::testing::TempDir()});
+  EXPECT_EQ(pred.code, 1);
+  EXPECT_NE(pred.err.find("exists and is not a regular file"), std::string::npos) << pred.err;
+}
+
+TEST(KinojgmGpTool, AnExactFitAboveTheLimitIsRefusedAndNamesTheWayOut) {
+  // 10001 rows of one input: refused before any hyper-parameter work.
+  std::string text = "x,y\n";
+  for (int i = 0; i < 10001; ++i) text += std::to_string(i) + "," + std::to_string(i % 7) + "\n";
+  const std::string csv = tempPath("big.csv");
+  writeFile(csv, text);
+  const ToolRun r = tool({"fit", "--data", csv, "--out", tempPath("big_model.json")});
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("10001 rows are more than an exact GP holds"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("--inducing"), std::string::npos) << r.err;
+  // An exact model file above the limit is refused by predict.
+  const std::string model = tempPath("big_exact.json");
+  writeFile(model, exactModelJson(10001));
+  const std::string q = tempPath("q_big.csv");
+  writeFile(q, "x\n1\n");
+  const ToolRun p = tool({"predict", "--model", model, "--query", q, "--out", tempPath("p_big.csv")});
+  EXPECT_EQ(p.code, 1);
+  EXPECT_NE(p.err.find("max_exact_samples"), std::string::npos) << p.err;
+}
+
+
+TEST(CsvTable, NamesThatNeedQuotesReadBackUnchanged) {
+  // Found by the csv fuzzer's round trip: a quoted name with spaces at its ends
+  // was written unquoted, and parseCsv() trimmed it.
+  const std::vector<std::string> names = {" lead", "trail\t", "a,b", "say \"hi\"", "\xEF\xBB\xBF" "bom", "plain"};
+  const MatrixXd values = MatrixXd::Constant(1, static_cast<Eigen::Index>(names.size()), 0.5);
+  const Result<std::string> text = toCsv(names, values);
+  ASSERT_TRUE(text) << text.message();
+  const Result<CsvTable> back = parseCsv(*text);
+  ASSERT_TRUE(back) << back.message();
+  EXPECT_EQ(back->columns, names);
+  EXPECT_EQ(back->values, values);
 }
 
 }  // namespace

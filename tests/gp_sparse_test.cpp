@@ -6,7 +6,9 @@
 #include <Eigen/LU>
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <set>
+#include <string>
 #include <vector>
 
 #include "kinojgm/core/random.hpp"
@@ -408,6 +410,52 @@ TEST(OnlineGaussianProcess, BadSamplesGiveAStatusAndChangeNothing) {
   EXPECT_EQ(tight.addSample(d.X.row(3), d.y(3)).status(), Status::kNumericalError);
   EXPECT_EQ(tight.numSamples(), 20);
   EXPECT_EQ(tight.mean(Eigen::Vector2d(0.1, 0.1)), m);
+}
+
+
+// ---------------------------------------------------------------------------
+// Issue 10: non-finite queries and undefined casts.
+
+TEST(SparseGaussianProcess, NonFiniteQueriesAreInvalidNotThePrior) {
+  const Data d = smoothData(40, 2, 21);
+  RqGp gp(kernelFor(2));
+  ASSERT_TRUE(gp.fit(d.X, d.y));
+  RqSparse sp;
+  ASSERT_TRUE(sp.fit(gp));
+  const Eigen::Vector2d z(std::nan(""), 0.5);
+  EXPECT_TRUE(std::isnan(sp.mean(z)));
+  EXPECT_TRUE(std::isnan(sp.variance(z)));
+  Eigen::Vector2d g = Eigen::Vector2d::Zero();
+  EXPECT_TRUE(std::isnan(sp.mean(z, g)));
+  EXPECT_TRUE(g.array().isNaN().all());
+  MatrixXd Z(2, 2);
+  Z << 0.1, 0.2, std::numeric_limits<double>::infinity(), 0.0;
+  VectorXd m, v;
+  const Check c = sp.predict(Z, &m, &v);
+  EXPECT_EQ(c.status(), Status::kInvalidArgument);
+  EXPECT_NE(c.message().find("query row 1"), std::string::npos) << c.message();
+  // Finite queries: predict() is the point-wise mean and variance.
+  Z(1, 0) = -0.4;
+  ASSERT_TRUE(sp.predict(Z, &m, &v));
+  for (int i = 0; i < 2; ++i) {
+    EXPECT_EQ(m(i), sp.mean(Z.row(i)));
+    EXPECT_EQ(v(i), sp.variance(Z.row(i)));
+  }
+}
+
+TEST(InducingPoints, DistanceMaximizingOnARangeThatOverflowsStaysDefined) {
+  // hi - lo = 2e308 overflows to inf; the old bin index was inf / inf = NaN cast to
+  // int (undefined; clang's -fsanitize=float-cast-overflow reports it).
+  MatrixXd X(5, 1);
+  X << -1e308, -5e307, 0.0, 5e307, 1e308;
+  const std::vector<int> s = selectDistanceMaximizing(X, 3);
+  ASSERT_EQ(s.size(), 3u);
+  EXPECT_EQ(std::set<int>(s.begin(), s.end()).size(), 3u);
+  // The extremes land in the first and last of the three bins.
+  EXPECT_EQ(s.front(), 0);
+  // A single distinct value: one point, no division by a zero width.
+  const std::vector<int> one = selectDistanceMaximizing(MatrixXd::Constant(4, 1, 2.0), 3);
+  EXPECT_EQ(one.size(), 1u);
 }
 
 }  // namespace

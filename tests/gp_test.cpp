@@ -9,6 +9,8 @@
 #include <cstdint>
 #include <cstring>
 #include <limits>
+#include <stdexcept>
+#include <string>
 #include <vector>
 
 #include "kinojgm/core/random.hpp"
@@ -656,6 +658,157 @@ TEST(Standardization, UsesThePopulationMeanAndStandardDeviation) {
   EXPECT_TRUE(id->isIdentity());
   EXPECT_FALSE(Standardization::fromData(X, VectorXd::Constant(4, 1e9), true, true));
   EXPECT_FALSE(Standardization::fromData(X, y.head(3), true, true));
+}
+
+
+// ---------------------------------------------------------------------------
+// Issue 10: resource limits, non-finite queries, failed optimiser runs.
+
+TEST(GaussianProcess, MoreSamplesThanTheExactLimitAreRefusedBeforeAllocating) {
+  const Data d = randomData(41, 1, 51);
+  GpOptions o;
+  o.max_exact_samples = 40;
+  RqGp gp(RationalQuadraticKernel(1), o);
+  const FitReport r = gp.fit(d.X, d.y);
+  EXPECT_EQ(r.status, Status::kInvalidArgument);
+  EXPECT_NE(r.message.find("41 samples exceed GpOptions::max_exact_samples = 40"), std::string::npos) << r.message;
+  EXPECT_NE(r.message.find("--inducing"), std::string::npos) << r.message;
+  EXPECT_FALSE(gp.fitted());
+  // A sliding window of at most the limit is fine: the last 40 rows are kept.
+  o.max_samples = 40;
+  RqGp windowed(RationalQuadraticKernel(1), o);
+  ASSERT_TRUE(windowed.fit(d.X, d.y));
+  EXPECT_EQ(windowed.numSamples(), 40);
+  // The online buffer stops at the limit too (unbounded buffer).
+  o.max_samples = 0;
+  RqGp online(RationalQuadraticKernel(1), o);
+  ASSERT_TRUE(online.fit(d.X.topRows(40), d.y.head(40)));
+  const Check c = online.addSample(d.X.row(40), d.y(40));
+  EXPECT_EQ(c.status(), Status::kInvalidArgument);
+  EXPECT_NE(c.message().find("max_exact_samples"), std::string::npos) << c.message();
+  EXPECT_EQ(online.numSamples(), 40);
+}
+
+TEST(GaussianProcess, TheExactSampleLimitIsValidated) {
+  GpOptions o;
+  EXPECT_EQ(o.max_exact_samples, 10000);
+  EXPECT_TRUE(o.validate());
+  o.max_exact_samples = 0;
+  EXPECT_EQ(o.validate().status(), Status::kInvalidArgument);
+  o.max_exact_samples = GpOptions::kMaxExactSamplesLimit + 1;
+  EXPECT_EQ(o.validate().status(), Status::kInvalidArgument);
+  o.max_exact_samples = 100;
+  o.max_samples = 101;  // A window larger than the limit could never be filled.
+  EXPECT_EQ(o.validate().status(), Status::kInvalidArgument);
+  EXPECT_THROW(RqGp(RationalQuadraticKernel(1), o), std::invalid_argument);
+}
+
+template <class Gp, class Kernel>
+void expectNonFiniteQueriesAreInvalid(const Kernel& kernel) {
+  const Data d = randomData(30, 2, 52);
+  Gp gp(kernel);
+  ASSERT_TRUE(gp.fit(d.X, d.y));
+  for (double bad : {std::nan(""), std::numeric_limits<double>::infinity()}) {
+    const Eigen::Vector2d z(0.3, bad);
+    // Never the prior mean and variance, never variance 0: NaN.
+    EXPECT_TRUE(std::isnan(gp.mean(z)));
+    EXPECT_TRUE(std::isnan(gp.variance(z)));
+    Eigen::Vector2d g;
+    EXPECT_TRUE(std::isnan(gp.mean(z, g)));
+    EXPECT_TRUE(g.array().isNaN().all());
+    MatrixXd Z(3, 2);
+    Z << 0.1, 0.2, 0.3, bad, 0.5, 0.6;
+    VectorXd m, v;
+    const Check c = gp.predict(Z, &m, &v);
+    EXPECT_EQ(c.status(), Status::kInvalidArgument);
+    EXPECT_NE(c.message().find("query row 1"), std::string::npos) << c.message();
+  }
+}
+
+TEST(GaussianProcess, NonFiniteQueriesAreInvalidNotThePrior) {
+  expectNonFiniteQueriesAreInvalid<RqGp>(someRq(2));
+  expectNonFiniteQueriesAreInvalid<SeGp>(SquaredExponentialKernel(2));
+}
+
+// A quadratic bowl with a gradient of the wrong sign: every line search along the
+// "descent" direction goes uphill, so L-BFGS ends in an NLopt failure code.
+TEST(HyperOptimizer, ARunEndingInAnNloptFailureIsNotUsable) {
+  const detail::BoundedObjective wrong = [](const VectorXd& x, VectorXd* g) {
+    if (g) *g = -2.0 * x;  // The true gradient is +2 x.
+    return x.squaredNorm();
+  };
+  const VectorXd x0 = VectorXd::Constant(2, 1.0);
+  const VectorXd lo = VectorXd::Constant(2, -5.0), hi = VectorXd::Constant(2, 5.0);
+  const detail::MinimizeResult r = detail::minimizeBounded(wrong, x0, lo, hi, detail::MinimizeOptions());
+  EXPECT_LT(r.nlopt_result, 0) << r.message;
+  EXPECT_FALSE(r.usable);
+  EXPECT_FALSE(r.message.empty());
+  // The same bowl with its true gradient converges and is usable.
+  const detail::BoundedObjective right = [](const VectorXd& x, VectorXd* g) {
+    if (g) *g = 2.0 * x;
+    return x.squaredNorm();
+  };
+  const detail::MinimizeResult ok_run = detail::minimizeBounded(right, x0, lo, hi, detail::MinimizeOptions());
+  EXPECT_GT(ok_run.nlopt_result, 0);
+  EXPECT_TRUE(ok_run.usable);
+  EXPECT_LT(ok_run.x.norm(), 1e-4);
+}
+
+TEST(GaussianProcess, RetriesAndProgressAreReportedPerStart) {
+  const Data d = randomData(60, 2, 53);
+  RqGp gp(someRq(2));
+  ASSERT_TRUE(gp.fit(d.X, d.y));
+  HyperOptOptions h;
+  h.restarts = 2;
+  int calls = 0, last_evaluations = 0;
+  bool monotone = true;
+  h.progress = [&](const HyperOptProgress& p) {
+    ++calls;
+    monotone = monotone && p.evaluations == last_evaluations + 1 && p.num_starts == 3 && p.start < 3;
+    last_evaluations = p.evaluations;
+  };
+  const HyperOptReport rep = gp.optimizeHyperparameters(h);
+  ASSERT_TRUE(rep.usable()) << rep.message;
+  EXPECT_EQ(calls, rep.evaluations);
+  EXPECT_TRUE(monotone);
+  int sum = 0;
+  for (const HyperOptStart& s : rep.starts) {
+    sum += s.evaluations;
+    // Accepted starts ended with an NLopt success code; a failure was retried.
+    if (s.usable) {
+      EXPECT_GT(s.nlopt_result, 0);
+    }
+    EXPECT_LE(s.failed_runs, h.failure_retries + 1);
+  }
+  EXPECT_EQ(sum, rep.evaluations);
+  h.failure_retries = -1;
+  EXPECT_EQ(gp.optimizeHyperparameters(h).status, Status::kInvalidArgument);
+}
+
+
+TEST(GaussianProcess, AFitWhoseEveryStartFailsIsNotConvergedAndChangesNothing) {
+  // Exact duplicates, no jitter and a noise bound of 1e-9: K + sigma_n^2 I is
+  // singular at every hyper-parameter the optimiser may try, so no run can succeed.
+  Data d = randomData(20, 1, 54);
+  d.X.bottomRows(10) = d.X.topRows(10);
+  GpOptions o;
+  o.allow_duplicate_inputs = true;
+  o.max_jitter_attempts = 0;
+  RqGp gp(RationalQuadraticKernel(1), o);
+  ASSERT_TRUE(gp.fit(d.X, d.y));  // sigma_n = 0.1 makes the fit itself regular.
+  const VectorXd theta0 = gp.logHyperparameters();
+  HyperOptOptions h;
+  h.restarts = 2;
+  h.bounds.noise_min = 1e-10;
+  h.bounds.noise_max = 1e-9;
+  const HyperOptReport rep = gp.optimizeHyperparameters(h);
+  EXPECT_EQ(rep.status, Status::kNotConverged);
+  EXPECT_FALSE(rep.usable());
+  EXPECT_NE(rep.message.find("no start gave a usable result"), std::string::npos) << rep.message;
+  ASSERT_EQ(rep.starts.size(), 3u);
+  for (const HyperOptStart& s : rep.starts) EXPECT_FALSE(s.usable);
+  EXPECT_EQ(gp.logHyperparameters(), theta0);
+  EXPECT_TRUE(gp.fitted());
 }
 
 }  // namespace

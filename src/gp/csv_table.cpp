@@ -104,11 +104,15 @@ Result<CsvTable> parseCsv(std::string_view text) {
       double v = 0.0;
       const char* first = f.data();
       const char* last = f.data() + f.size();
-      if (*first == '+') ++first;
-      const std::from_chars_result r = std::from_chars(first, last, v);
-      if (r.ec != std::errc() || r.ptr != last)
+      // One optional sign: a '+' is skipped unless another sign follows ("+-1").
+      if (*first == '+' && first + 1 != last && first[1] != '-' && first[1] != '+') ++first;
+      const detail::DecimalParse r = detail::parseDecimal(first, last, &v);
+      if (r == detail::DecimalParse::kOverflow)
+        return lineError(lineno, "column '" + col + "': " + std::string(f) + " is beyond the range of a double");
+      if (r == detail::DecimalParse::kNotFinite)
+        return lineError(lineno, "column '" + col + "': " + std::string(f) + " is not finite");
+      if (r != detail::DecimalParse::kOk)
         return lineError(lineno, "column '" + col + "': '" + std::string(f) + "' is not a number");
-      if (!std::isfinite(v)) return lineError(lineno, "column '" + col + "': " + std::string(f) + " is not finite");
       values.push_back(v);
       ++field;
       if (comma == std::string_view::npos) break;
@@ -142,7 +146,13 @@ Result<std::string> toCsv(const std::vector<std::string>& columns, const Eigen::
   std::string out;
   for (std::size_t c = 0; c < columns.size(); ++c) {
     if (c) out.push_back(',');
-    const bool quote = columns[c].find_first_of(",\"") != std::string::npos;
+    // Quoted when the name would not read back unquoted: a comma or a quote, spaces
+    // or tabs at either end (trimmed), or a leading byte-order mark (stripped).
+    const std::string& name = columns[c];
+    const bool quote = name.find_first_of(",\"") != std::string::npos ||
+                       (!name.empty() && (name.front() == ' ' || name.front() == '\t' || name.back() == ' ' ||
+                                          name.back() == '\t')) ||
+                       name.compare(0, 3, "\xEF\xBB\xBF") == 0;
     if (quote) out.push_back('"');
     for (char ch : columns[c]) {
       if (ch == '"') out.push_back('"');

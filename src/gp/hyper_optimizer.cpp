@@ -23,6 +23,8 @@ std::string_view toString(HyperOptimizer a) noexcept {
 
 Check HyperOptOptions::validate() const {
   if (restarts < 0) return Error(Status::kInvalidArgument, "HyperOptOptions: restarts must be >= 0");
+  if (failure_retries < 0 || failure_retries > 100)
+    return Error(Status::kInvalidArgument, "HyperOptOptions: failure_retries must be in [0, 100]");
   if (max_evaluations < 1) return Error(Status::kInvalidArgument, "HyperOptOptions: max_evaluations must be >= 1");
   if (!std::isfinite(restart_spread) || restart_spread < 0.0)
     return Error(Status::kInvalidArgument, "HyperOptOptions: restart_spread must be finite and >= 0");
@@ -131,7 +133,7 @@ MinimizeResult minimizeBounded(const BoundedObjective& f, const Eigen::VectorXd&
   out.nlopt_result = static_cast<int>(code);
   out.evaluations = data.evaluations;
   out.time_reached = code == nlopt::MAXTIME_REACHED;
-  const bool good_code = code > 0 || code == nlopt::ROUNDOFF_LIMITED || code == nlopt::FAILURE;
+  const bool good_code = code > 0;
   if (std::isfinite(data.best_f) && data.best_x.allFinite()) {
     out.x = data.best_x;
     out.f = data.best_f;

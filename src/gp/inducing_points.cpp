@@ -83,11 +83,17 @@ std::vector<int> selectDistanceMaximizing(const Eigen::Ref<const Eigen::MatrixXd
     // non-empty bin's median.
     const double lo = U.col(0).minCoeff();
     const double hi = U.col(0).maxCoeff();
-    const double width = (hi - lo) / m;
+    // The bin index is clamped in floating point before the cast, which is undefined
+    // for a NaN or an out-of-range value; halved values keep a range such as
+    // [-1e308, 1e308] from overflowing to inf (and inf / inf to NaN).
+    const bool finite_range = std::isfinite(hi - lo);
+    const double width = finite_range ? (hi - lo) / m : (0.5 * hi - 0.5 * lo) / m;
     std::vector<std::vector<int>> bins(m);
     for (int i = 0; i < n; ++i) {
-      int b = width > 0.0 ? static_cast<int>((U(i, 0) - lo) / width) : 0;
-      bins[std::clamp(b, 0, m - 1)].push_back(i);
+      const double offset = finite_range ? U(i, 0) - lo : 0.5 * U(i, 0) - 0.5 * lo;
+      const double t = width > 0.0 ? offset / width : 0.0;
+      const int b = t >= 0.0 ? static_cast<int>(std::min(t, static_cast<double>(m - 1))) : 0;
+      bins[static_cast<std::size_t>(b)].push_back(i);
     }
     for (auto& bin : bins) {
       if (bin.empty()) continue;

@@ -3,6 +3,8 @@
 #include <charconv>
 #include <cmath>
 #include <cstdint>
+#include <cstdlib>
+#include <string>
 #include <system_error>
 
 namespace kinojgm {
@@ -24,6 +26,29 @@ class Parser {
   explicit Parser(std::string_view t) : t_(t) {}
 
   Result<JsonValue> document() {
+    // Every comma outside a string separates two values, so more than
+    // kMaxJsonValues - 1 of them prove the limit is exceeded: refuse before parsing
+    // (and allocating) anything. The count during the parse is the exact check.
+    std::size_t commas = 0;
+    bool in_string = false;
+    for (std::size_t i = 0; i < t_.size(); ++i) {
+      const char c = t_[i];
+      if (in_string) {
+        if (c == '\\') {
+          ++i;
+        } else if (c == '"') {
+          in_string = false;
+        }
+      } else if (c == '"') {
+        in_string = true;
+      } else if (c == ',') {
+        ++commas;
+      }
+    }
+    if (commas >= kMaxJsonValues) {
+      fail("more than " + std::to_string(kMaxJsonValues) + " values (the model-file limit)");
+      return failure();
+    }
     JsonValue v;
     if (!value(&v, 0)) return failure();
     skipSpace();
@@ -70,6 +95,8 @@ class Parser {
 
   bool value(JsonValue* v, int depth) {
     if (depth > kMaxDepth) return fail("nesting deeper than 64");
+    if (++values_ > kMaxJsonValues)
+      return fail("more than " + std::to_string(kMaxJsonValues) + " values (the model-file limit)");
     skipSpace();
     if (pos_ >= t_.size()) return fail("unexpected end of input");
     const char c = t_[pos_];
@@ -263,14 +290,12 @@ class Parser {
       if (pos_ < t_.size() && (t_[pos_] == '+' || t_[pos_] == '-')) ++pos_;
       if (digits() == 0) return fail("invalid number");
     }
-    const char* first = t_.data() + start;
-    const char* last = t_.data() + pos_;
-    const std::from_chars_result r = std::from_chars(first, last, *out);
-    if (r.ec == std::errc::result_out_of_range) {
+    const DecimalParse r = parseDecimal(t_.data() + start, t_.data() + pos_, out);
+    if (r == DecimalParse::kOverflow) {
       pos_ = start;
       return fail("number out of range");
     }
-    if (r.ec != std::errc() || r.ptr != last || !std::isfinite(*out)) {
+    if (r != DecimalParse::kOk) {
       pos_ = start;
       return fail("invalid number");
     }
@@ -279,6 +304,7 @@ class Parser {
 
   std::string_view t_;
   std::size_t pos_{0};
+  std::size_t values_{0};
   std::string err_;
   std::size_t err_pos_{0};
 };
@@ -293,6 +319,26 @@ Error fieldError(std::string_view path, std::string_view key, const std::string&
 }  // namespace
 
 Result<JsonValue> parseJson(std::string_view text) { return Parser(text).document(); }
+
+DecimalParse parseDecimal(const char* first, const char* last, double* out) {
+  if (first == last) return DecimalParse::kInvalid;
+  double v = 0.0;
+  const std::from_chars_result r = std::from_chars(first, last, v);
+  if (r.ptr != last) return DecimalParse::kInvalid;
+  if (r.ec == std::errc::result_out_of_range) {
+    // from_chars reports underflow and overflow alike and leaves v unset; strtod
+    // rounds an underflow to 0 or a subnormal and an overflow to +-HUGE_VAL.
+    const std::string copy(first, last);
+    v = std::strtod(copy.c_str(), nullptr);
+    if (!std::isfinite(v)) return DecimalParse::kOverflow;
+  } else if (r.ec != std::errc()) {
+    return DecimalParse::kInvalid;
+  } else if (!std::isfinite(v)) {
+    return DecimalParse::kNotFinite;
+  }
+  *out = v;
+  return DecimalParse::kOk;
+}
 
 void appendNumber(std::string* out, double x) {
   char buf[64];

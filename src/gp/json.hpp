@@ -29,10 +29,27 @@ struct JsonValue {
   const JsonValue* find(std::string_view key) const;
 };
 
+/// Resource limit of parseJson(): the most values (numbers, strings, literals,
+/// arrays and objects) a document may hold. A parsed value takes about 125 bytes,
+/// so the limit bounds the parse at about 520 MB; the largest model kinojgm writes
+/// (a residual model of three 1024-point sparse GPs) holds about 3.2 million.
+inline constexpr std::size_t kMaxJsonValues = std::size_t{1} << 22;
+
 /// Parses a complete JSON document (one value, surrounded only by whitespace).
 /// kParseError with "line L, column C: ..." for malformed or truncated text, nesting
-/// deeper than 64, numbers out of double range, or invalid escapes.
+/// deeper than 64, more than kMaxJsonValues values, numbers above the double range,
+/// or invalid escapes. Numbers below the smallest subnormal read as 0 (or the
+/// nearest subnormal), as strtod rounds them.
 Result<JsonValue> parseJson(std::string_view text);
+
+/// Outcome of parseDecimal().
+enum class DecimalParse { kOk, kInvalid, kOverflow, kNotFinite };
+/// Parses all of [first, last) as a decimal floating-point number with
+/// std::from_chars (no leading '+', no whitespace). A magnitude below the double
+/// range rounds to the nearest representable value (0 or a subnormal); one above it
+/// is kOverflow; "nan" or "inf" is kNotFinite; anything else that is not exactly
+/// one number is kInvalid.
+DecimalParse parseDecimal(const char* first, const char* last, double* out);
 
 /// Appends the shortest decimal that reads back as exactly x (std::to_chars).
 /// Precondition: x is finite.

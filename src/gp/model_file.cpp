@@ -2,7 +2,9 @@
 
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
+#include <system_error>
 #include <sstream>
 #include <string>
 
@@ -192,6 +194,8 @@ Result<GpRecord> parseRecord(const JsonValue& obj, ModelType type, const std::st
       return parseError(path, "input_names: expected " + std::to_string(D) + " strings");
     for (const JsonValue& n : names->array) {
       if (n.type != JsonValue::Type::kString) return parseError(path, "input_names: expected strings");
+      for (const std::string& seen : r.info.input_names)
+        if (seen == n.string) return parseError(path, "input_names: '" + n.string + "' appears twice");
       r.info.input_names.push_back(n.string);
     }
   }
@@ -207,7 +211,10 @@ Result<GpRecord> parseRecord(const JsonValue& obj, ModelType type, const std::st
   if (type == ModelType::kGaussianProcess) {
     Result<double> j = getNumber(obj, "jitter", path);
     if (!j) return Error(j.status(), "model file: " + j.message());
-    if (!(*j >= 0.0)) return parseError(path, "jitter must be >= 0");
+    // A jitter beyond sigma_f^2 swamps the kernel (predictions collapse to the prior);
+    // the GP's own schedule never goes past 1e-3 sigma_f^2 by default.
+    if (!(*j >= 0.0) || !(*j <= r.sigma_f * r.sigma_f))
+      return parseError(path, "jitter must be in [0, sigma_f^2]");
     r.jitter = *j;
     Result<Eigen::MatrixXd> X = getMatrix(obj, "training_inputs", path, -1, D);
     if (!X) return Error(X.status(), "model file: " + X.message());
@@ -275,9 +282,9 @@ std::string residualToJson(ResidualFrame frame, ResidualInputs inputs, const GpR
   return out;
 }
 
-Check residualFromJson(std::string_view text, ResidualFrame* frame, ResidualInputs* inputs, GpRecord axes[3]) {
-  Result<JsonValue> doc = parseJson(text);
-  if (!doc) return parseError("", doc.message());
+namespace {
+// The residual model held by a parsed document.
+Check residualFromDocument(const JsonValue* doc, ResidualFrame* frame, ResidualInputs* inputs, GpRecord axes[3]) {
   Result<ModelType> type = parseHeader(*doc);
   if (!type) return Error(type.status(), type.message());
   if (*type != ModelType::kResidualModel)
@@ -311,17 +318,66 @@ Check residualFromJson(std::string_view text, ResidualFrame* frame, ResidualInpu
   }
   return ok();
 }
+}  // namespace
+
+Check residualFromJson(std::string_view text, ResidualFrame* frame, ResidualInputs* inputs, GpRecord axes[3]) {
+  Result<JsonValue> doc = parseJson(text);
+  if (!doc) return parseError("", doc.message());
+  return residualFromDocument(&*doc, frame, inputs, axes);
+}
+
+Result<ParsedModel> parseModelJson(std::string_view text) {
+  Result<JsonValue> doc = parseJson(text);
+  if (!doc) return parseError("", doc.message());
+  Result<ModelType> type = parseHeader(*doc);
+  if (!type) return Error(type.status(), type.message());
+  ParsedModel m;
+  m.summary.type = *type;
+  const GpRecord* first = nullptr;
+  if (*type == ModelType::kResidualModel) {
+    if (Check c = residualFromDocument(&*doc, &m.frame, &m.inputs, m.axes); !c) return Error(c.status(), c.message());
+    first = &m.axes[0];
+  } else {
+    Result<GpRecord> r = parseRecord(*doc, *type, "");
+    if (!r) return Error(r.status(), r.message());
+    m.record = std::move(*r);
+    first = &m.record;
+  }
+  m.summary.kernel = first->kernel;
+  m.summary.input_dim = static_cast<int>(first->length_scales.size());
+  m.summary.info = first->info;
+  return m;
+}
 
 Result<std::string> readTextFile(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   if (!in) return Error(Status::kIoError, "cannot open '" + path + "' for reading");
-  std::ostringstream ss;
-  ss << in.rdbuf();
+  std::string text;
+  char buf[1 << 16];
+  for (;;) {
+    in.read(buf, sizeof(buf));
+    const std::streamsize got = in.gcount();
+    if (got <= 0) break;
+    if (text.size() + static_cast<std::size_t>(got) > kMaxTextFileBytes)
+      return Error(Status::kIoError, "'" + path + "' is larger than the " + std::to_string(kMaxTextFileBytes >> 20) +
+                                         " MiB limit of kinojgm's model and CSV files");
+    text.append(buf, static_cast<std::size_t>(got));
+  }
   if (in.bad()) return Error(Status::kIoError, "error while reading '" + path + "'");
-  return ss.str();
+  return text;
 }
 
 Check writeTextFile(const std::string& path, const std::string& text) {
+  // The temporary + rename below would silently replace a device node, a FIFO, a
+  // directory entry or a symbolic link with a regular file: refuse anything that
+  // exists and is not a regular file.
+  std::error_code ec;
+  const std::filesystem::file_status st = std::filesystem::symlink_status(path, ec);
+  if (!ec && std::filesystem::exists(st) && !std::filesystem::is_regular_file(st))
+    return Error(Status::kIoError, "'" + path + "' exists and is not a regular file (" +
+                                       (std::filesystem::is_symlink(st) ? "a symbolic link" :
+                                        std::filesystem::is_directory(st) ? "a directory" : "a device, FIFO or socket") +
+                                       "); refusing to replace it");
   const std::string tmp = path + ".tmp";
   {
     std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
@@ -372,28 +428,9 @@ Result<ResidualModel> loadResidualModel(const std::string& path) {
 }
 
 Result<ModelSummary> inspectModelJson(std::string_view text) {
-  Result<detail::JsonValue> doc = detail::parseJson(text);
-  if (!doc) return Error(Status::kParseError, "model file: " + doc.message());
-  Result<ModelType> type = detail::parseHeader(*doc);
-  if (!type) return Error(type.status(), type.message());
-  ModelSummary s;
-  s.type = *type;
-  detail::GpRecord r;
-  if (*type == ModelType::kResidualModel) {
-    ResidualFrame frame{};
-    ResidualInputs inputs{};
-    detail::GpRecord axes[3];
-    if (Check c = detail::residualFromJson(text, &frame, &inputs, axes); !c) return Error(c.status(), c.message());
-    r = axes[0];
-  } else {
-    Result<detail::GpRecord> rr = detail::recordFromJson(text);
-    if (!rr) return Error(rr.status(), rr.message());
-    r = std::move(*rr);
-  }
-  s.kernel = r.kernel;
-  s.input_dim = static_cast<int>(r.length_scales.size());
-  s.info = r.info;
-  return s;
+  Result<detail::ParsedModel> m = detail::parseModelJson(text);
+  if (!m) return Error(m.status(), m.message());
+  return m->summary;
 }
 
 Result<ModelSummary> inspectModel(const std::string& path) {

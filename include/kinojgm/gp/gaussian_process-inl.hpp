@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <new>
 #include <numeric>
 #include <stdexcept>
 #include <utility>
@@ -83,6 +84,12 @@ FitReport GaussianProcess<Kernel>::fit(const Eigen::Ref<const Eigen::MatrixXd>& 
     first = n - options_.max_samples;
     n = options_.max_samples;
   }
+  if (n > options_.max_exact_samples)
+    return fail(Status::kInvalidArgument,
+                std::to_string(n) + " samples exceed GpOptions::max_exact_samples = " +
+                    std::to_string(options_.max_exact_samples) +
+                    " (the exact GP needs 8 N^2 bytes and O(N^3) time); use SparseGaussianProcess "
+                    "(kinojgm-gp --inducing M), a random subset, or raise the limit");
   const auto Xw = X.middleRows(first, n);
   const auto yw = y.segment(first, n);
   if (!options_.allow_duplicate_inputs) {
@@ -97,8 +104,11 @@ FitReport GaussianProcess<Kernel>::fit(const Eigen::Ref<const Eigen::MatrixXd>& 
 
   st_ = std::move(st.value());
   n_ = 0;
-  cap_ = 0;
-  ensureCapacity(std::max(n, options_.max_samples));
+  cap_ = 0;  // Fresh, zeroed storage (rows >= n_ must be zero).
+  fitted_ = false;
+  if (!ensureCapacity(std::max(n, options_.max_samples)))
+    return fail(Status::kNumericalError, "cannot allocate the " + std::to_string(n) + " x " + std::to_string(n) +
+                                             " factor; use SparseGaussianProcess for this much data");
   n_ = n;
   for (int d = 0; d < inputDim(); ++d)
     Xs_.col(d).head(n) = ((Xw.col(d).array() - st_.input_mean(d)) / st_.input_scale(d)).matrix();
@@ -110,17 +120,27 @@ FitReport GaussianProcess<Kernel>::fit(const Eigen::Ref<const Eigen::MatrixXd>& 
 }
 
 template <class Kernel>
-void GaussianProcess<Kernel>::ensureCapacity(int rows) {
+bool GaussianProcess<Kernel>::ensureCapacity(int rows) {
   const int want = detail::paddedSize(std::max(rows, 1));
-  if (want <= cap_) return;
+  if (want <= cap_) return true;
   const int D = inputDim();
-  // Grow geometrically so that unbounded online use allocates O(log N) times.
-  const int cap = std::max(want, cap_ > 0 ? detail::paddedSize(2 * cap_) : want);
-  Eigen::MatrixXd Xs = Eigen::MatrixXd::Zero(cap, D);
-  Eigen::MatrixXd Xsc = Eigen::MatrixXd::Zero(cap, D);
-  Eigen::VectorXd ys = Eigen::VectorXd::Zero(cap);
-  Eigen::VectorXd alpha = Eigen::VectorXd::Zero(cap);
-  Eigen::MatrixXd L = Eigen::MatrixXd::Zero(cap, cap);
+  // Grow geometrically so that unbounded online use allocates O(log N) times, but
+  // never past the padded sample limit.
+  const int limit = detail::paddedSize(options_.max_exact_samples);
+  const int cap = std::max(want, cap_ > 0 ? std::min(detail::paddedSize(2 * cap_), limit) : want);
+  Eigen::MatrixXd Xs, Xsc, L;
+  Eigen::VectorXd ys, alpha, work, work2;
+  try {
+    Xs.setZero(cap, D);
+    Xsc.setZero(cap, D);
+    ys.setZero(cap);
+    alpha.setZero(cap);
+    work.setZero(cap);
+    work2.setZero(cap);
+    L.setZero(cap, cap);
+  } catch (const std::bad_alloc&) {
+    return false;
+  }
   if (n_ > 0) {
     Xs.topRows(n_) = Xs_.topRows(n_);
     Xsc.topRows(n_) = Xsc_.topRows(n_);
@@ -133,9 +153,10 @@ void GaussianProcess<Kernel>::ensureCapacity(int rows) {
   ys_.swap(ys);
   alpha_.swap(alpha);
   L_.swap(L);
-  work_.setZero(cap);
-  work2_.setZero(cap);
+  work_.swap(work);
+  work2_.swap(work2);
   cap_ = cap;
+  return true;
 }
 
 template <class Kernel>
@@ -271,6 +292,7 @@ template <class Kernel>
 template <class Z>
 double GaussianProcess<Kernel>::mean(const Eigen::MatrixBase<Z>& z) const {
   KINOJGM_ASSERT(z.size() == inputDim(), "GaussianProcess::mean: input dimension");
+  if (!z.allFinite()) return std::numeric_limits<double>::quiet_NaN();
   if (!fitted_) return 0.0;
   const detail::ScaledSupport s{Xsc_.data(), static_cast<int>(Xsc_.rows()), detail::paddedSize(n_), inputDim(),
                                 a_.data(), b_.data()};
@@ -282,6 +304,10 @@ template <class Z, class G>
 double GaussianProcess<Kernel>::mean(const Eigen::MatrixBase<Z>& z, const Eigen::MatrixBase<G>& dmean_dz) const {
   KINOJGM_ASSERT(z.size() == inputDim() && dmean_dz.size() == inputDim(), "GaussianProcess::mean: dimensions");
   auto& g = const_cast<Eigen::MatrixBase<G>&>(dmean_dz);
+  if (!z.allFinite()) {
+    g.setConstant(std::numeric_limits<double>::quiet_NaN());
+    return std::numeric_limits<double>::quiet_NaN();
+  }
   g.setZero();
   if (!fitted_) return 0.0;
   const int D = inputDim();
@@ -312,6 +338,7 @@ template <class Kernel>
 template <class Z>
 double GaussianProcess<Kernel>::variance(const Eigen::MatrixBase<Z>& z, Workspace* ws) const {
   KINOJGM_ASSERT(z.size() == inputDim(), "GaussianProcess::variance: input dimension");
+  if (!z.allFinite()) return std::numeric_limits<double>::quiet_NaN();
   const double s2 = st_.output_scale * st_.output_scale;
   if (!fitted_) return s2 * kernel_.signalVariance();
   const int rows = detail::paddedSize(n_);
@@ -330,6 +357,9 @@ Check GaussianProcess<Kernel>::predict(const Eigen::Ref<const Eigen::MatrixXd>& 
   if (Z.cols() != inputDim())
     return Error(Status::kInvalidArgument, "GaussianProcess::predict: queries have " + std::to_string(Z.cols()) +
                                                " columns, expected " + std::to_string(inputDim()));
+  if (const int r = detail::firstNonFiniteRow(Z); r >= 0)
+    return Error(Status::kInvalidArgument,
+                 "GaussianProcess::predict: query row " + std::to_string(r) + " has a NaN or infinite entry");
   mean_out->resize(Z.rows());
   if (variance_out) variance_out->resize(Z.rows());
   Workspace ws;
@@ -429,23 +459,41 @@ HyperOptReport GaussianProcess<Kernel>::optimizeHyperparameters(const HyperOptOp
   double best_f = HUGE_VAL;
   Eigen::VectorXd best_x;
   Eigen::VectorXd gfull(P + 1);
+  HyperOptProgress progress;
+  progress.num_starts = options.restarts + 1;
+  progress.max_evaluations = progress.num_starts * options.max_evaluations;
+  double progress_best = -HUGE_VAL;  // Best finite LML of any evaluation so far.
   const detail::BoundedObjective objective = [&](const Eigen::VectorXd& x, Eigen::VectorXd* g) -> double {
     full.head(nx) = x;
     const Result<double> r = evaluateLml(full, g ? &gfull : nullptr, eval_ws);
-    if (!r || !std::isfinite(r.value())) return HUGE_VAL;
-    const double f = -r.value();
-    if (g) *g = -gfull.head(nx);
-    if (f < best_f) {
-      best_f = f;
-      best_x = x;
-      best_ws.L.swap(eval_ws.L);
-      best_ws.alpha.swap(eval_ws.alpha);
-      best_ws.jitter = eval_ws.jitter;
+    ++progress.evaluations;
+    double f = HUGE_VAL;
+    if (r && std::isfinite(r.value())) {
+      f = -r.value();
+      if (g) *g = -gfull.head(nx);
+      if (f < best_f) {
+        best_f = f;
+        best_x = x;
+        best_ws.L.swap(eval_ws.L);
+        best_ws.alpha.swap(eval_ws.alpha);
+        best_ws.jitter = eval_ws.jitter;
+      }
+      progress_best = std::max(progress_best, -f);
+    }
+    if (options.progress) {
+      progress.best_log_marginal_likelihood = progress_best;
+      progress.seconds = sw.seconds();
+      options.progress(progress);
     }
     return f;
   };
 
   Rng rng(options.seed);
+  // Retries of failed starts draw from their own stream, so that the restart points
+  // are the same whether or not a start failed.
+  Rng retry_rng(options.seed ^ 0x9E3779B97F4A7C15ULL);
+  constexpr double kRetrySpreadFraction = 0.05;  // Of restart_spread (about +-0.1 in log space by default).
+  
   const bool budgeted = options.time_budget_s > 0.0 && std::isfinite(options.time_budget_s);
   bool timed_out = false;
   double chosen_f = HUGE_VAL;
@@ -460,32 +508,59 @@ HyperOptReport GaussianProcess<Kernel>::optimizeHyperparameters(const HyperOptOp
     mo.max_evaluations = options.max_evaluations;
     mo.ftol_rel = options.ftol_rel;
     mo.xtol_rel = options.xtol_rel;
-    if (budgeted) {
-      mo.max_time_s = options.time_budget_s - sw.seconds();
-      if (mo.max_time_s <= 0.0) {
-        timed_out = true;
-        break;
-      }
-    }
-    const detail::MinimizeResult res = detail::minimizeBounded(objective, start, lo, hi, mo);
     HyperOptStart st;
-    st.nlopt_result = res.nlopt_result;
-    st.evaluations = res.evaluations;
-    st.usable = res.usable;
-    st.log_marginal_likelihood = -res.f;
+    detail::MinimizeResult res;
+    progress.start = s;
+    for (int attempt = 0; attempt <= options.failure_retries; ++attempt) {
+      if (budgeted) {
+        mo.max_time_s = options.time_budget_s - sw.seconds();
+        if (mo.max_time_s <= 0.0) {
+          timed_out = true;
+          break;
+        }
+      }
+      // A retry starts near where the failed run got to (its best point), with
+      // retry_algorithm (derivative-free by default: the usual failure is a
+      // gradient line search stalling where the jitter or a bound makes the
+      // likelihood non-smooth), so that a run that stalled close to an optimum is
+      // finished there with a success code and one that stalled elsewhere goes on.
+      Eigen::VectorXd x_start = start;
+      if (attempt > 0) {
+        const Eigen::VectorXd from = res.x.size() == nx && res.x.allFinite() ? res.x : start;
+        const double half = kRetrySpreadFraction * options.restart_spread;
+        for (int i = 0; i < nx; ++i) x_start(i) = std::clamp(from(i) + retry_rng.uniform(-half, half), lo(i), hi(i));
+      }
+      progress.attempt = attempt;
+      mo.algorithm = attempt == 0 ? options.algorithm : options.retry_algorithm;
+      res = detail::minimizeBounded(objective, x_start, lo, hi, mo);
+      st.nlopt_result = res.nlopt_result;
+      st.evaluations += res.evaluations;
+      st.usable = res.usable;
+      st.log_marginal_likelihood = -res.f;
+      if (res.time_reached) timed_out = true;
+      // Only a failure code is retried: a run that merely found nothing finite (or
+      // ran out of time) would fail again.
+      if (res.usable || res.nlopt_result >= 0 || timed_out) break;
+      ++st.failed_runs;
+    }
+    if (st.evaluations == 0 && timed_out) break;  // The budget was gone before this start.
     rep.starts.push_back(st);
-    rep.evaluations += res.evaluations;
-    if (res.time_reached) timed_out = true;
+    rep.evaluations += st.evaluations;
     if (res.usable && res.f < chosen_f) {
       chosen_f = res.f;
       chosen = res.x;
     }
     if (timed_out) break;
   }
-  if (chosen.size() == 0)
-    return finish(Status::kNotConverged, "optimizeHyperparameters: no start gave a usable result (NLopt code " +
-                                             std::to_string(rep.starts.empty() ? 0 : rep.starts.back().nlopt_result) +
-                                             "); hyper-parameters unchanged");
+  if (chosen.size() == 0) {
+    int failed = 0;
+    for (const HyperOptStart& st : rep.starts) failed += st.failed_runs;
+    return finish(Status::kNotConverged,
+                  "optimizeHyperparameters: no start gave a usable result (" + std::to_string(rep.starts.size()) +
+                      " starts, " + std::to_string(failed) + " runs ended in an NLopt failure, last NLopt code " +
+                      std::to_string(rep.starts.empty() ? 0 : rep.starts.back().nlopt_result) +
+                      "); hyper-parameters unchanged");
+  }
 
   full = logHyperparameters();
   full.head(nx) = chosen;
@@ -572,7 +647,12 @@ Check GaussianProcess<Kernel>::addSample(const Eigen::MatrixBase<Z>& z, double y
     }
   }
   const bool full = options_.max_samples > 0 && n_ >= options_.max_samples;
-  if (!full && n_ + 1 > cap_) ensureCapacity(n_ + 1);
+  if (!full && n_ + 1 > options_.max_exact_samples)
+    return Error(Status::kInvalidArgument, "addSample: the GP already holds GpOptions::max_exact_samples = " +
+                                               std::to_string(options_.max_exact_samples) +
+                                               " samples; set max_samples for a sliding window");
+  if (!full && n_ + 1 > cap_ && !ensureCapacity(n_ + 1))
+    return Error(Status::kNumericalError, "addSample: cannot grow the sample buffer");
 
   // l = L^-1 k, d^2 = k(z, z) + sigma_n^2 + jitter - |l|^2 on the current set. Dropping
   // a sample can only increase d^2, so checking here guarantees success below.
@@ -629,13 +709,24 @@ FitReport GaussianProcess<Kernel>::restore(const Kernel& kernel, double noise_si
     return fail("inputs and targets must be N x D and N with N >= 1");
   if (!Xs.allFinite() || !ys.allFinite()) return fail("non-finite inputs or targets");
   if (options_.max_samples > 0 && Xs.rows() > options_.max_samples) return fail("more samples than max_samples");
+  if (Xs.rows() > options_.max_exact_samples)
+    return fail("the model holds " + std::to_string(Xs.rows()) + " training points, more than GpOptions::max_exact_samples = " +
+                std::to_string(options_.max_exact_samples) +
+                " (an exact GP of that size needs 8 N^2 bytes and O(N^3) time to load); refit it as a sparse model "
+                "(kinojgm-gp fit --inducing M) or raise the limit");
+  const int n = static_cast<int>(Xs.rows());
+  n_ = 0;
+  cap_ = 0;  // Fresh, zeroed storage (rows >= n_ must be zero).
+  fitted_ = false;
+  if (!ensureCapacity(std::max(n, options_.max_samples))) {
+    rep.status = Status::kNumericalError;
+    rep.message = "GaussianProcess::restore: cannot allocate the " + std::to_string(n) + " x " + std::to_string(n) +
+                  " factor";
+    return rep;
+  }
   kernel_ = kernel;
   noise_sigma_ = noise_sigma;
   st_ = standardization;
-  n_ = 0;
-  cap_ = 0;
-  const int n = static_cast<int>(Xs.rows());
-  ensureCapacity(std::max(n, options_.max_samples));
   n_ = n;
   Xs_.topRows(n) = Xs;
   ys_.head(n) = ys;

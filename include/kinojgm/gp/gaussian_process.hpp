@@ -39,9 +39,19 @@ struct GpOptions {
   /// sigma_f^2; each further attempt multiplies it by 10.
   double initial_jitter{1e-10};
   int max_jitter_attempts{8};  ///< Bound on the escalation (8: up to 1e-3 sigma_f^2).
+  /// Resource limit: the most samples fit(), restore() (model files) and addSample()
+  /// accept. The exact GP stores an N x N factor (8 N^2 bytes: 800 MB at the
+  /// default 10000) and factorises it in O(N^3) (tens of seconds at 10000), so a
+  /// larger N is refused with kInvalidArgument before anything is allocated; use
+  /// SparseGaussianProcess (kinojgm-gp --inducing M) for more data, or raise the
+  /// limit up to kMaxExactSamplesLimit.
+  int max_exact_samples{10000};
+  /// Upper bound of max_exact_samples (a 20 GB factor).
+  static constexpr int kMaxExactSamplesLimit = 50000;
 
   /// kInvalidArgument for a non-positive or non-finite noise_sigma or
-  /// initial_jitter, negative max_samples, or max_jitter_attempts outside [0, 20].
+  /// initial_jitter, negative max_samples, max_jitter_attempts outside [0, 20],
+  /// max_exact_samples outside [1, kMaxExactSamplesLimit] or a max_samples above it.
   Check validate() const;
 };
 
@@ -100,8 +110,10 @@ class GaussianProcess {
   /// standardisation, then the Cholesky factor of K + sigma_n^2 I (escalating the
   /// jitter when it is not positive definite) and alpha = (K + sigma_n^2 I)^-1 y_s.
   /// Bad data (empty, NaN/inf, D != kernel dimension, X.rows() != y.size(),
-  /// duplicate rows, zero variance) gives kInvalidArgument and changes nothing; a
-  /// failed factorisation gives kNumericalError and leaves the GP unfitted. O(N^3).
+  /// duplicate rows, zero variance, more rows than GpOptions::max_exact_samples once
+  /// max_samples is applied) gives kInvalidArgument and changes nothing; a failed
+  /// factorisation, or memory that cannot be allocated, gives kNumericalError and
+  /// leaves the GP unfitted. O(N^3).
   FitReport fit(const Eigen::Ref<const Eigen::MatrixXd>& X, const Eigen::Ref<const Eigen::VectorXd>& y);
 
   /// Replaces kernel hyper-parameters and sigma_n (standardised units) and, when
@@ -115,23 +127,28 @@ class GaussianProcess {
   /// kernel.numParams() + 1.
   int numHyperparameters() const { return kernel_.numParams() + 1; }
 
-  /// Predictive mean at z (D entries, data units). Before fit(): 0. O(N D),
-  /// allocation-free. Precondition: z.size() == inputDim() (asserted).
+  /// Predictive mean at z (D entries, data units). Before fit(): 0. NaN when z has
+  /// a NaN or infinite entry (never the prior). O(N D), allocation-free.
+  /// Precondition: z.size() == inputDim() (asserted).
   template <class Z>
   double mean(const Eigen::MatrixBase<Z>& z) const;
   /// Predictive mean and its gradient d mean / d z (written to the D entries of
-  /// dmean_dz, which may be a Vec3, a VectorXd, or a row or column block).
+  /// dmean_dz, which may be a Vec3, a VectorXd, or a row or column block). A
+  /// non-finite z gives NaN and a NaN gradient.
   template <class Z, class G>
   double mean(const Eigen::MatrixBase<Z>& z, const Eigen::MatrixBase<G>& dmean_dz) const;
   /// Variance of the latent f(z) (data units). Before fit(): the prior
-  /// sigma_f^2. O(N^2); allocates an N-vector (use the Workspace overload in loops).
+  /// sigma_f^2. NaN for a non-finite z. O(N^2); allocates an N-vector (use the
+  /// Workspace overload in loops).
   template <class Z>
   double variance(const Eigen::MatrixBase<Z>& z) const;
   /// variance() using `ws` (resized on first use, then allocation-free).
   template <class Z>
   double variance(const Eigen::MatrixBase<Z>& z, Workspace* ws) const;
   /// Means (and, when `variance` is not null, variances) at the rows of Z.
-  /// kInvalidArgument when Z has the wrong number of columns or `mean` is null.
+  /// kInvalidArgument when Z has the wrong number of columns, a row with a NaN or
+  /// infinite entry (named in the message; the outputs are then unspecified), or
+  /// `mean` is null.
   Check predict(const Eigen::Ref<const Eigen::MatrixXd>& Z, Eigen::VectorXd* mean,
                 Eigen::VectorXd* variance = nullptr) const;
 
@@ -158,8 +175,9 @@ class GaussianProcess {
   /// remaining factor, O(N^2)) when the buffer holds max_samples. The
   /// standardisation and hyper-parameters stay those of the last fit. Allocation-free
   /// when max_samples > 0. kInvalidArgument (nothing changed) before fit(), for a
-  /// wrong size, non-finite values or a duplicate input; kNumericalError (nothing
-  /// changed) when the new point makes the matrix numerically singular.
+  /// wrong size, non-finite values, a duplicate input or an unbounded buffer that
+  /// already holds max_exact_samples; kNumericalError (nothing changed) when the new
+  /// point makes the matrix numerically singular or the buffer cannot grow.
   template <class Z>
   Check addSample(const Eigen::MatrixBase<Z>& z, double y);
 
@@ -172,8 +190,9 @@ class GaussianProcess {
 
   /// Installs a fitted state read from a model file: hyper-parameters, the
   /// standardisation, standardised inputs (N x D) and targets, and the jitter that
-  /// was used (so that the factor is bit-identical). Validates everything;
-  /// kInvalidArgument or kNumericalError otherwise (GP unchanged on kInvalidArgument).
+  /// was used (so that the factor is bit-identical). Validates everything, including
+  /// N <= GpOptions::max_exact_samples before allocating; kInvalidArgument or
+  /// kNumericalError otherwise (GP unchanged on kInvalidArgument).
   FitReport restore(const Kernel& kernel, double noise_sigma, const Standardization& standardization,
                     const Eigen::Ref<const Eigen::MatrixXd>& inputs_standardized,
                     const Eigen::Ref<const Eigen::VectorXd>& targets_standardized, double jitter);
@@ -222,7 +241,9 @@ class GaussianProcess {
   // Recomputes the scaled inputs and the folded query map after a change of
   // hyper-parameters or data.
   void updateScaledInputs();
-  void ensureCapacity(int rows);
+  // Grows the storage to at least `rows` rows; false (storage unchanged) when the
+  // memory cannot be allocated.
+  bool ensureCapacity(int rows);
   void removeOldest();
   int findDuplicate(const Eigen::Ref<const Eigen::MatrixXd>& X) const;
 

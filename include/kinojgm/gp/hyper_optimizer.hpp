@@ -29,6 +29,19 @@ enum class HyperOptimizer {
 /// Stable name ("lbfgs", "slsqp", "mma", "tnewton", "bobyqa", "nelder_mead").
 std::string_view toString(HyperOptimizer a) noexcept;
 
+/// Where optimizeHyperparameters() is, for HyperOptOptions::progress.
+struct HyperOptProgress {
+  int start{0};            ///< Current start, 0-based (0: the current hyper-parameters).
+  int num_starts{1};       ///< restarts + 1.
+  int attempt{0};          ///< 0, or the retry of a failed start (1..failure_retries).
+  int evaluations{0};      ///< Likelihood evaluations so far, over all starts.
+  /// Upper bound on the evaluations of the whole call without retries:
+  /// num_starts * max_evaluations.
+  int max_evaluations{0};
+  double best_log_marginal_likelihood{-std::numeric_limits<double>::infinity()};  ///< So far.
+  double seconds{0.0};     ///< Since the call began.
+};
+
 /// How GaussianProcess::optimizeHyperparameters() maximises the log marginal
 /// likelihood over theta = [kernel log parameters, log sigma_n].
 struct HyperOptOptions {
@@ -48,19 +61,35 @@ struct HyperOptOptions {
   double xtol_rel{1e-7};  ///< NLopt relative tolerance on theta.
   HyperBounds bounds{};   ///< Natural-unit bounds (the kernel's space).
   bool optimize_noise{true};  ///< false keeps sigma_n fixed.
+  /// A start whose NLopt run ends in a failure (any negative NLopt code: FAILURE,
+  /// ROUNDOFF_LIMITED, OUT_OF_MEMORY, ...) is never accepted: it is re-run with
+  /// retry_algorithm from the best point of the failed run perturbed uniformly by
+  /// +-restart_spread / 20 in log space (clipped to the bounds, from a generator
+  /// seeded by `seed` apart from the restart points), at most this many times, and
+  /// rejected if every run failed.
+  int failure_retries{2};
+  /// Algorithm of the retries: derivative-free BOBYQA by default, since L-BFGS's
+  /// usual failure is its line search stalling where the likelihood is not smooth
+  /// (jitter escalation, an optimum on a bound).
+  HyperOptimizer retry_algorithm{HyperOptimizer::kBobyqa};
+  /// Called (when set) after every likelihood evaluation, so that long fits can show
+  /// progress; it must not throw. Not called by the library otherwise.
+  std::function<void(const HyperOptProgress&)> progress;
 
-  /// kInvalidArgument for negative restarts, non-positive max_evaluations, a
-  /// non-finite or negative spread, non-positive tolerances or invalid bounds.
+  /// kInvalidArgument for negative restarts or failure_retries (or above 100),
+  /// non-positive max_evaluations, a non-finite or negative spread, non-positive
+  /// tolerances or invalid bounds.
   Check validate() const;
 };
 
 /// Outcome of one start of the optimiser.
 struct HyperOptStart {
-  int nlopt_result{0};   ///< NLopt's return code (nlopt_result: 1..6 success, -4 roundoff limited, ...).
+  int nlopt_result{0};   ///< NLopt's code of its last run (1..6 success, negative failure).
   double log_marginal_likelihood{std::numeric_limits<double>::quiet_NaN()};  ///< At its end point.
-  int evaluations{0};    ///< Objective evaluations of this start.
-  /// Success codes (MAXEVAL/MAXTIME reached included), ROUNDOFF_LIMITED or L-BFGS's
-  /// generic FAILURE, with a finite best value (see detail::MinimizeResult::usable).
+  int evaluations{0};    ///< Objective evaluations of this start, retries included.
+  int failed_runs{0};    ///< Runs that ended in an NLopt failure (then retried or rejected).
+  /// The last run ended with an NLopt success code (MAXEVAL/MAXTIME reached
+  /// included) and a finite value (see detail::MinimizeResult::usable).
   bool usable{false};
 };
 
@@ -68,8 +97,9 @@ struct HyperOptStart {
 struct HyperOptReport {
   /// kOk; kTimeout when the time budget stopped a start or skipped the rest (the
   /// best result so far is installed and usable); kNotConverged when no start gave
-  /// a usable result (hyper-parameters unchanged); kInvalidArgument for bad
-  /// options or an unfitted GP; kNumericalError when the final factorisation failed.
+  /// a usable result, e.g. every start (and its retries) ended in an NLopt failure
+  /// (hyper-parameters unchanged); kInvalidArgument for bad options or an unfitted
+  /// GP; kNumericalError when the final factorisation failed.
   Status status{Status::kOk};
   std::string message;               ///< Empty on kOk.
   double initial_log_marginal_likelihood{std::numeric_limits<double>::quiet_NaN()};
@@ -106,10 +136,10 @@ struct MinimizeResult {
   int nlopt_result{0};     ///< NLopt return code.
   int evaluations{0};      ///< Objective calls.
   /// The result can be used: NLopt ended with a success code (including MAXEVAL and
-  /// MAXTIME reached), ROUNDOFF_LIMITED, or the generic FAILURE that L-BFGS returns
-  /// when its line search stalls near an optimum, and some evaluation gave a finite
-  /// value. INVALID_ARGS, OUT_OF_MEMORY, FORCED_STOP, and runs whose every
-  /// evaluation was NaN or infinite, are not usable.
+  /// MAXTIME reached) and some evaluation gave a finite value. Every failure code
+  /// (FAILURE, ROUNDOFF_LIMITED, INVALID_ARGS, OUT_OF_MEMORY, FORCED_STOP) and runs
+  /// whose every evaluation was NaN or infinite are not usable: a failed line search
+  /// can end anywhere, and its point moves with small changes of the data.
   bool usable{false};
   bool time_reached{false};  ///< NLOPT_MAXTIME_REACHED.
   std::string message;       ///< NLopt's message for failures.

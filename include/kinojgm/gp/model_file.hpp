@@ -41,9 +41,16 @@
 /// the standardised units the kernel sees; data units are recovered with the
 /// standardisation: z = input_mean + input_scale z_s, y = output_mean + output_scale y_s.
 /// Readers ignore unknown members and refuse other formats and versions.
+///
+/// Resource limits, checked before anything large is allocated: files above
+/// detail::kMaxTextFileBytes (256 MiB) are refused with kIoError, documents with
+/// more than 4,194,304 JSON values with kParseError, and an exact GP with more
+/// training points than GpOptions::max_exact_samples (10000 by default) is refused
+/// at load (use a sparse model instead).
 
 #include <Eigen/Core>
 #include <cmath>
+#include <cstddef>
 #include <limits>
 #include <string>
 #include <string_view>
@@ -110,14 +117,34 @@ struct GpRecord {
   Eigen::MatrixXd variance_matrix;
 };
 
+/// A model file parsed once: its summary and either one GP record or, for a
+/// residual model, its frame, inputs and three axis records.
+struct ParsedModel {
+  ModelSummary summary;
+  GpRecord record;  ///< gaussian_process or sparse_gaussian_process.
+  ResidualFrame frame{ResidualFrame::kBody};      ///< residual_model only.
+  ResidualInputs inputs{ResidualInputs::kVelocity};  ///< residual_model only.
+  GpRecord axes[3];                               ///< residual_model only.
+};
+
+/// Parses and validates any model file in one pass (what inspectModelJson() and
+/// kinojgm-gp predict use, so the text is parsed once).
+Result<ParsedModel> parseModelJson(std::string_view text);
+
+/// Resource limit of readTextFile(): 256 MiB.
+inline constexpr std::size_t kMaxTextFileBytes = std::size_t{256} << 20;
+
 /// JSON of a record (type gaussian_process or sparse_gaussian_process).
 std::string recordToJson(const GpRecord& r);
 /// Parses and validates a record; kParseError with the offending field otherwise.
 Result<GpRecord> recordFromJson(std::string_view text);
-/// Reads a whole file; kIoError when it cannot be read.
+/// Reads a whole file; kIoError when it cannot be read or is larger than
+/// kMaxTextFileBytes (checked while reading, so a huge file costs at most the limit).
 Result<std::string> readTextFile(const std::string& path);
 /// Writes a whole file (via a temporary and a rename, so a crash never leaves a
-/// truncated model); kIoError on failure.
+/// truncated model); kIoError on failure, and when `path` exists and is not a
+/// regular file (a symbolic link, device, FIFO, socket or directory: the rename
+/// would replace it).
 Check writeTextFile(const std::string& path, const std::string& text);
 
 template <class Kernel>
@@ -225,30 +252,49 @@ Check saveModel(const std::string& path, const Model& model, const ModelInfo& in
 Result<ModelSummary> inspectModelJson(std::string_view text);
 Result<ModelSummary> inspectModel(const std::string& path);
 
+namespace detail {
+/// The exact GP of a parsed record (see gaussianProcessFromJson()).
+template <class Kernel>
+Result<GaussianProcess<Kernel>> gaussianProcessFromRecord(const GpRecord& r, ModelInfo* info,
+                                                          const GpOptions& options) {
+  if (r.type != ModelType::kGaussianProcess)
+    return Error(Status::kParseError, "the model file holds a " + std::string(toString(r.type)) +
+                                          ", expected a gaussian_process");
+  Result<Kernel> k = makeKernel<Kernel>(r);
+  if (!k) return Error(k.status(), k.message());
+  if (Check c = options.validate(); !c) return Error(c.status(), c.message());
+  // Checked here, before the GP (whose options must stay valid) is built.
+  if (r.inputs.rows() > options.max_exact_samples)
+    return Error(Status::kInvalidArgument,
+                 "model file: the exact GP holds " + std::to_string(r.inputs.rows()) +
+                     " training points, more than GpOptions::max_exact_samples = " +
+                     std::to_string(options.max_exact_samples) +
+                     " (it needs 8 N^2 bytes and O(N^3) time to load); refit it as a sparse model "
+                     "(kinojgm-gp fit --inducing M) or raise the limit");
+  GpOptions o = options;
+  o.noise_sigma = r.noise_sigma;
+  if (o.max_samples > 0 && o.max_samples < r.inputs.rows()) o.max_samples = static_cast<int>(r.inputs.rows());
+  GaussianProcess<Kernel> gp(*k, o);
+  const FitReport f = gp.restore(*k, r.noise_sigma, r.standardization, r.inputs, r.targets, r.jitter);
+  if (!f) return Error(f.status == Status::kInvalidArgument ? Status::kParseError : f.status, "model file: " + f.message);
+  if (info) *info = r.info;
+  return gp;
+}
+}  // namespace detail
+
 /// An exact GP from JSON text (its factor is recomputed with the stored jitter, so
 /// predictions are bit-identical). `options` are the GP's options (capacity,
 /// duplicate policy); standardisation flags are implied by the file.
-/// kParseError for malformed content or another kernel or type; kNumericalError
-/// when the stored model is not positive definite.
+/// kParseError for malformed content or another kernel or type; kInvalidArgument
+/// when it holds more than options.max_exact_samples training points (checked
+/// before allocating); kNumericalError when the stored model is not positive
+/// definite or its factor cannot be allocated.
 template <class Kernel>
 Result<GaussianProcess<Kernel>> gaussianProcessFromJson(std::string_view text, ModelInfo* info = nullptr,
                                                         const GpOptions& options = GpOptions()) {
   Result<detail::GpRecord> r = detail::recordFromJson(text);
   if (!r) return Error(r.status(), r.message());
-  if (r->type != ModelType::kGaussianProcess)
-    return Error(Status::kParseError, "the model file holds a " + std::string(toString(r->type)) +
-                                          ", expected a gaussian_process");
-  Result<Kernel> k = detail::makeKernel<Kernel>(*r);
-  if (!k) return Error(k.status(), k.message());
-  if (Check c = options.validate(); !c) return Error(c.status(), c.message());
-  GpOptions o = options;
-  o.noise_sigma = r->noise_sigma;
-  if (o.max_samples > 0 && o.max_samples < r->inputs.rows()) o.max_samples = static_cast<int>(r->inputs.rows());
-  GaussianProcess<Kernel> gp(*k, o);
-  const FitReport f = gp.restore(*k, r->noise_sigma, r->standardization, r->inputs, r->targets, r->jitter);
-  if (!f) return Error(f.status == Status::kInvalidArgument ? Status::kParseError : f.status, "model file: " + f.message);
-  if (info) *info = r->info;
-  return gp;
+  return detail::gaussianProcessFromRecord<Kernel>(*r, info, options);
 }
 
 /// A sparse GP from JSON text. kParseError for malformed content or another kernel or type.

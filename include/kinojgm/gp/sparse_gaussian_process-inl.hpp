@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <string>
 
 #include "kinojgm/core/timing.hpp"
@@ -172,6 +173,7 @@ template <class Kernel>
 template <class Z>
 double SparseGaussianProcess<Kernel>::mean(const Eigen::MatrixBase<Z>& z) const {
   KINOJGM_ASSERT(z.size() == inputDim(), "SparseGaussianProcess::mean: input dimension");
+  if (!z.allFinite()) return std::numeric_limits<double>::quiet_NaN();
   if (!fitted_) return 0.0;
   const detail::ScaledSupport s{Usc_.data(), rows_, rows_, static_cast<int>(Usc_.cols()), a_.data(), b_.data()};
   return st_.output_mean + detail::weightedKernelSum(kernel_, z, s, wd_.data(), nullptr);
@@ -182,6 +184,10 @@ template <class Z, class G>
 double SparseGaussianProcess<Kernel>::mean(const Eigen::MatrixBase<Z>& z, const Eigen::MatrixBase<G>& dmean_dz) const {
   KINOJGM_ASSERT(z.size() == inputDim() && dmean_dz.size() == inputDim(), "SparseGaussianProcess::mean: dimensions");
   auto& g = const_cast<Eigen::MatrixBase<G>&>(dmean_dz);
+  if (!z.allFinite()) {
+    g.setConstant(std::numeric_limits<double>::quiet_NaN());
+    return std::numeric_limits<double>::quiet_NaN();
+  }
   if (!fitted_) {
     g.setZero();
     return 0.0;
@@ -221,6 +227,10 @@ template <class Kernel>
 template <class Z>
 double SparseGaussianProcess<Kernel>::meanAndVariance(const Eigen::MatrixBase<Z>& z, double* variance) const {
   KINOJGM_ASSERT(z.size() == inputDim(), "SparseGaussianProcess::meanAndVariance: input dimension");
+  if (!z.allFinite()) {
+    *variance = std::numeric_limits<double>::quiet_NaN();
+    return std::numeric_limits<double>::quiet_NaN();
+  }
   if (!fitted_) {
     *variance = kernel_.signalVariance();
     return 0.0;
@@ -232,6 +242,27 @@ double SparseGaussianProcess<Kernel>::meanAndVariance(const Eigen::MatrixBase<Z>
   for (int j = 0; j < rows_; ++j) q += k(j) * Pd_.col(j).dot(k);
   *variance = std::max(0.0, prior_var_ - q);
   return st_.output_mean + wd_.dot(k);
+}
+
+template <class Kernel>
+Check SparseGaussianProcess<Kernel>::predict(const Eigen::Ref<const Eigen::MatrixXd>& Z, Eigen::VectorXd* mean_out,
+                                             Eigen::VectorXd* variance_out) const {
+  if (!mean_out) return Error(Status::kInvalidArgument, "SparseGaussianProcess::predict: mean output is null");
+  if (Z.cols() != inputDim())
+    return Error(Status::kInvalidArgument, "SparseGaussianProcess::predict: queries have " + std::to_string(Z.cols()) +
+                                               " columns, expected " + std::to_string(inputDim()));
+  for (Eigen::Index i = 0; i < Z.rows(); ++i)
+    if (!Z.row(i).allFinite())
+      return Error(Status::kInvalidArgument,
+                   "SparseGaussianProcess::predict: query row " + std::to_string(i) + " has a NaN or infinite entry");
+  mean_out->resize(Z.rows());
+  if (variance_out) variance_out->resize(Z.rows());
+  for (Eigen::Index i = 0; i < Z.rows(); ++i) {
+    double v = 0.0;
+    (*mean_out)(i) = meanAndVariance(Z.row(i), &v);
+    if (variance_out) (*variance_out)(i) = v;
+  }
+  return ok();
 }
 
 template <class Kernel>

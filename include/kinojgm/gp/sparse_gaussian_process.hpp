@@ -95,8 +95,9 @@ class SparseGaussianProcess {
                 const Kernel& kernel, double noise_sigma, const Standardization& standardization,
                 const SparseOptions& options = SparseOptions());
 
-  /// Predictive mean at z (data units). O(M D), allocation-free. Precondition:
-  /// z.size() == inputDim() (asserted).
+  /// Predictive mean at z (data units). NaN when z has a NaN or infinite entry
+  /// (never the prior). O(M D), allocation-free. Precondition: z.size() ==
+  /// inputDim() (asserted).
   template <class Z>
   double mean(const Eigen::MatrixBase<Z>& z) const;
   /// Mean and d mean / d z, written to the D entries of dmean_dz (a Vec3, a
@@ -106,9 +107,15 @@ class SparseGaussianProcess {
   /// Latent variance at z (data units). O(M^2), allocation-free.
   template <class Z>
   double variance(const Eigen::MatrixBase<Z>& z) const;
-  /// Mean and variance sharing one kernel evaluation. Allocation-free.
+  /// Mean and variance sharing one kernel evaluation (both NaN for a non-finite
+  /// z). Allocation-free.
   template <class Z>
   double meanAndVariance(const Eigen::MatrixBase<Z>& z, double* variance) const;
+  /// Means (and, when `variance` is not null, latent variances) at the rows of Z
+  /// (data units). kInvalidArgument when Z has the wrong number of columns, a row
+  /// with a NaN or infinite entry (named in the message), or `mean` is null.
+  Check predict(const Eigen::Ref<const Eigen::MatrixXd>& Z, Eigen::VectorXd* mean,
+                Eigen::VectorXd* variance = nullptr) const;
 
   /// Installs a state read from a model file (standardised support points M x D,
   /// weights w (M), matrix P (M x M), all in standardised units). kInvalidArgument
