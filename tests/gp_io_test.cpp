@@ -606,6 +606,17 @@ TEST(CsvTable, NamesThatNeedQuotesReadBackUnchanged) {
   ASSERT_TRUE(back) << back.message();
   EXPECT_EQ(back->columns, names);
   EXPECT_EQ(back->values, values);
+  // The fuzzer's input (fuzz/corpus/csv/crash-cr-in-name.csv): a last name "b \r"
+  // lost its carriage return at the line end when written unquoted.
+  const std::string input("\0)\"\x01\0\0\0)\"say ~\",a,b \r \n0,2,3\n", 29);
+  const Result<CsvTable> t = parseCsv(input);
+  ASSERT_TRUE(t) << t.message();
+  ASSERT_EQ(t->columns.size(), 3u);
+  EXPECT_EQ(t->columns[2], "b \r");
+  const Result<CsvTable> again = parseCsv(toCsv(t->columns, t->values).value());
+  ASSERT_TRUE(again) << again.message();
+  EXPECT_EQ(again->columns, t->columns);
+  EXPECT_EQ(again->values, t->values);
 }
 
 }  // namespace

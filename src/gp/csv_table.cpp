@@ -146,10 +146,11 @@ Result<std::string> toCsv(const std::vector<std::string>& columns, const Eigen::
   std::string out;
   for (std::size_t c = 0; c < columns.size(); ++c) {
     if (c) out.push_back(',');
-    // Quoted when the name would not read back unquoted: a comma or a quote, spaces
-    // or tabs at either end (trimmed), or a leading byte-order mark (stripped).
+    // Quoted when the name would not read back unquoted: a comma, a quote or a
+    // carriage return (stripped at a line end), spaces or tabs at either end
+    // (trimmed), or a leading byte-order mark (stripped).
     const std::string& name = columns[c];
-    const bool quote = name.find_first_of(",\"") != std::string::npos ||
+    const bool quote = name.find_first_of(",\"\r") != std::string::npos ||
                        (!name.empty() && (name.front() == ' ' || name.front() == '\t' || name.back() == ' ' ||
                                           name.back() == '\t')) ||
                        name.compare(0, 3, "\xEF\xBB\xBF") == 0;

@@ -34,8 +34,8 @@ Result<CsvTable> parseCsv(std::string_view text);
 /// parseCsv() of a file; kIoError when it cannot be read.
 Result<CsvTable> readCsv(const std::string& path);
 
-/// The table as CSV text: the header (a name is quoted when it holds a comma or a
-/// quote, starts or ends with a space or tab, or starts with a byte-order mark, so
+/// The table as CSV text: the header (a name is quoted when it holds a comma, a
+/// quote or a carriage return, starts or ends with a space or tab, or starts with a byte-order mark, so
 /// that parseCsv() reads it back unchanged), then every value as the shortest
 /// decimal that reads back exactly. kInvalidArgument when the sizes disagree.
 Result<std::string> toCsv(const std::vector<std::string>& columns, const Eigen::Ref<const Eigen::MatrixXd>& values);
