@@ -211,7 +211,8 @@ TEST(KinoJss, EnclosedGoalGivesNoPathWithinTheWorkBound) {
   const SearchResult r = plain.search(atRest(e.start), e.goal);
   EXPECT_EQ(r.status, Status::kNoPath) << r.message;
   // Guided from the start, the guide proves the goal cut off before any expansion.
-  SearchParams guided = SearchParams{};
+  SearchParams guided;
+  guided.time_budget = 0.0;  // bounded by work (max_nodes), never by the clock
   guided.kino_jss.guide_after_expansions = 0;
   KinoJss<TestMap> js(*e.map, guided);
   const SearchResult g = js.search(atRest(e.start), e.goal);
@@ -219,7 +220,9 @@ TEST(KinoJss, EnclosedGoalGivesNoPathWithinTheWorkBound) {
   EXPECT_EQ(g.stats.expanded, 0u);
   // With the defaults the plain phase gives up after guide_after_expansions and the
   // guide then proves it.
-  KinoJss<TestMap> dflt(*e.map, SearchParams{});
+  SearchParams defaults;
+  defaults.time_budget = 0.0;  // bounded by work (max_nodes), never by the clock
+  KinoJss<TestMap> dflt(*e.map, defaults);
   EXPECT_EQ(dflt.search(atRest(e.start), e.goal).status, Status::kNoPath);
 }
 
@@ -299,6 +302,7 @@ TEST(KinoRs, AcceptsAStartAboveTheSpeedLimit) { expectOverSpeedStartAccepted<Kin
 TEST(KinoRs, InputGridIsFastPlannersFiveLevelsPerAxis) {
   FreeSpace fs;
   SearchParams sp;
+  sp.time_budget = 0.0;  // bounded by work (max_nodes), never by the clock
   KinoRs<TestMap> euclid(*fs.map, sp);
   ASSERT_EQ(euclid.inputs().size(), 125u);
   double max_norm = 0.0;
