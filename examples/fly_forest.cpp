@@ -12,24 +12,24 @@
 //
 //   fly_forest [--obstacles N] [--seed S] [--wind X,Y,Z] [--nominal] [--trace] [--out FILE.svg]
 //
-// Safety, FASTER's idea in its simplest form: every route ends at rest and runs
-// through known free space only (the local goal is the last known-free point of a
-// grid A* path, see localGoal), so the vehicle always has a route it can finish; a
-// replan replaces it only when it succeeds (partial routes are refused). The planner
-// keeps 0.45 m from observed obstacles (vehicle radius 0.25 m plus tracking error) and
-// 0.3 m from unknown space (which may hide an obstacle the inflation cannot see,
-// local/unknown_clearance.hpp); if a gust pushes the vehicle inside the 0.45 m margin,
-// it replans on a second map layer with 0.3 m, and if it is inside that too, or no
-// route can start, it escapes to the nearest free voxel, away from the obstacle
-// (local/escape.hpp), instead of holding position there under the wind. When new
-// obstacles block the route and no replan succeeds, the vehicle brakes.
+// Planning and safety: the library's LocalPlanner (local/local_planner.hpp), FASTER's
+// scheme. At each replan a whole route runs from the committed route's state to the
+// next goal G' through known free and unknown space; the vehicle commits to it up to a
+// point H and then to a safe route that ends at rest in known free space, so it
+// always has a way to stop yet flies on through space it has not seen yet. Routes
+// keep 0.45 m from observed obstacles (vehicle radius 0.25 m plus tracking error) and
+// safe ones 0.3 m from unknown space (local/unknown_clearance.hpp). When new
+// obstacles block the committed route and no replan succeeds, the planner brakes; if
+// the vehicle is then inside the 0.45 m margin it escapes to the nearest free voxel
+// instead, away from the obstacle (local/escape.hpp), rather than hold position there
+// under the wind.
 // Exit status 0 when the goal is reached without any ground-truth collision, 1 on a
 // collision (or an error), 3 when nothing collided but the goal was not reached in time.
 //
 // What the demo simplifies, on purpose: the vehicle state (p, v, q, w) is read from
 // the simulator (no state estimator), the disturbance estimate is a low-pass filter
-// of the IMU residual, and the MPC tracks the route without corridors (the local
-// planner and corridor issues come later).
+// of the IMU residual (the estimator module is not wired in yet), and the MPC tracks
+// the route without corridors (the Pipeline issue wires both).
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -119,172 +119,21 @@ void routeReference(const Route& route, double t0, int n, double dt, const Vec3&
   }
 }
 
-/// The altitude band every route and local goal stays in [m] (the planners run on an
-/// AltitudeBandMap view, see local/altitude_band.hpp for why); the top keeps clear of
-/// the map window's 4.5 m ceiling.
-constexpr double kFloor = 0.6, kCeiling = 4.0;
+/// The altitude band every route and local goal stays in [m] (the planner runs on an
+/// AltitudeBandMap view, see local/altitude_band.hpp): trunks are vertical, so
+/// climbing never helps, and the whole route, which runs through unknown space, stays
+/// where the forward camera (60 deg vertical field of view at 1.5 m) will see it
+/// before the vehicle commits to it.
+constexpr double kFloor = 1.0, kCeiling = 2.4;
 
-/// The route at most `v_cap` [m/s] fast, by stretching its time by k = max(1, its top
-/// speed / v_cap): the same path, velocities / k, accelerations / k^2, each segment's
-/// commanded acceleration still compensating its planned disturbance.
-Route slowedDown(const Route& route, double v_cap) {
-  const double k = std::max(1.0, route.maxSpeed() / v_cap);
-  if (k == 1.0) return route;
-  Route r;
-  r.reset(route.startPosition(), route.startVelocity() / k);
-  for (RouteSegment s : route.segments()) {
-    const Vec3 e_f = s.disturbance();
-    s.duration *= k;
-    s.a0 /= k * k;
-    s.jerk /= k * k * k;
-    s.a_cmd0 = s.a0 - e_f;
-    r.append(s);
-  }
-  return r;
-}
-
-/// A free point near `p` in the map's window (rings of growing radius), or p itself.
-Vec3 freeGoalNear(const VoxelMap& map, const Vec3& p) {
-  if (map.isFree(p, true)) return p;
-  for (double r = 0.3; r < 4.0; r += 0.3) {
-    for (int k = 0; k < 16; ++k) {
-      const double th = 2.0 * kPi * k / 16;
-      const Vec3 q = p + r * Vec3(std::cos(th), std::sin(th), 0.0);
-      if (map.isFree(q, true)) return q;
-    }
-  }
-  return p;
-}
-
-/// The local goal, FASTER's safe-route idea in its simplest form: a geometric grid
-/// path (GridAstar, unknown space optimistic) towards the global goal, followed from
-/// the vehicle while it stays in known free space (at most 6 m); its last such point
-/// is the local goal, so that every route the planner returns (to it, at rest, through
-/// known free space only) is a safe route the vehicle can always finish. `look` is
-/// the path point about 4 m on, known or not: the camera turns to it. The grid
-/// search targets the goal if it lies within 8.5 m, else the point 8.5 m towards it;
-/// when that target is enclosed it tries directions turned by up to +-120 deg.
-/// Returns false when nothing is reachable.
-bool localGoal(const VoxelMap& map, GridAstar<AltitudeBandMap<VoxelMap>>& grid, const UnknownClearance* unknown,
-               const Vec3& p, const Vec3& goal, double* preferred_turn, GridPath* path, Vec3* out, Vec3* look) {
-  Vec3 d = goal - p;
-  d.z() = 0.0;
-  const double dist = d.norm();
-  const double reach = 8.5;
-  // A grid path may leave known space right at the vehicle (often through the voxel
-  // under it, which the camera never sees): points within this distance of the vehicle
-  // that are not known free are passed over instead of ending the walk.
-  constexpr double kBlind = 0.5;
-  bool have_fallback = false;
-  Vec3 fallback_goal = p, fallback_look = *look;
-  // The direction that worked last time is tried first (while it still leads towards
-  // the goal, |turn| <= 1 rad), so that the local goal does not dither between two ways
-  // around a blocked stretch (seed 23 shuttled 95 s between them).
-  const double first = std::abs(*preferred_turn) <= 1.0 ? *preferred_turn : 0.0;
-  const double turns[] = {first, 0.0, 0.5, -0.5, 1.0, -1.0, 1.5, -1.5, 2.1, -2.1};
-  for (std::size_t k = 0; k < std::size(turns); ++k) {
-    const double turn = turns[k];
-    if (k > 0 && turn == first) continue;
-    if (dist <= reach && k > 0) break;
-    Vec3 target = goal;
-    if (dist > reach) {
-      const Vec3 dir = Eigen::AngleAxisd(turn, Vec3::UnitZ()) * (d / dist);
-      target = p + reach * dir;
-      target.z() = goal.z();
-    }
-    target = freeGoalNear(map, target);
-    if (grid.search(p, target, path) != Status::kOk || path->points.empty()) continue;
-    double along = 0.0;
-    bool known = true, have_look = false;
-    *out = path->points.front();
-    for (std::size_t i = 1; i < path->points.size(); ++i) {
-      const Vec3& q = path->points[i];
-      along += (q - path->points[i - 1]).norm();
-      const double from_vehicle = (q - p).norm();
-      if (along <= 6.0 && map.isFree(q, false) && (!unknown || unknown->isClearAt(map, q, from_vehicle))) {
-        *out = q;
-      } else if (along <= 6.0 && from_vehicle < kBlind) {
-        continue;
-      } else {
-        // The frontier: look at it (from at least 3 m back, for a bearing).
-        if (!have_look) *look = p + std::max(3.0, from_vehicle) * (q - p).normalized();
-        known = false;
-        break;
-      }
-      if (!have_look && along >= 4.0) {
-        *look = q;
-        have_look = true;
-      }
-    }
-    if (known && !have_look) *look = path->points.back();
-    // A local goal at the vehicle while the path goes on makes no progress: remember
-    // it and try the next direction.
-    if (!known && (*out - p).norm() < kBlind) {
-      if (!have_fallback) {
-        have_fallback = true;
-        fallback_goal = *out;
-        fallback_look = *look;
-      }
-      continue;
-    }
-    *preferred_turn = dist > reach ? turn : 0.0;
-    return true;
-  }
-  // With the unknown-space check, being stuck means: try again without it.
-  if (!have_fallback || unknown) return false;
-  // Every direction is stuck at the edge of known space: hold there and turn the camera
-  // a quarter turn from the frontier, to see more of the surroundings.
-  *out = fallback_goal;
-  Vec3 side = fallback_look - p;
-  side.z() = 0.0;
-  *look = p + Eigen::AngleAxisd(0.5 * kPi, Vec3::UnitZ()) * side;
-  return true;
-}
-
-/// The fallback when the route ahead is blocked and no new one is found: brake along
-/// the current velocity at `decel` [m/s^2] (kinematic), then hover.
-Route brakingRoute(const Vec3& p, const Vec3& v, const Vec3& e_f_acc, double decel) {
-  Route r;
-  r.reset(p, v);
-  const double speed = v.norm();
-  RouteSegment s;
-  s.p0 = p;
-  s.v0 = v;
-  if (speed > 1e-3) {
-    s.a0 = -v * (decel / speed);
-    s.a_cmd0 = s.a0 - e_f_acc;
-    s.duration = speed / decel;
-    r.append(s);
-    s.p0 = s.position(s.duration);
-  }
-  s.v0 = Vec3::Zero();
-  s.a0 = Vec3::Zero();
-  s.a_cmd0 = -e_f_acc;
-  s.duration = 1.0;
-  r.append(s);
-  return r;
-}
-
-/// How far [m] the rest of the route (from t0) runs before its first sample that is
-/// not free in the map; infinity when it is free to its end.
-double freeDistance(const VoxelMap& map, const Route& route, double t0) {
-  double along = 0.0;
-  Vec3 last = route.sample(t0).p;
-  for (double t = t0; t <= route.duration(); t += 0.02) {
-    const Vec3 q = route.sample(t).p;
-    along += (q - last).norm();
-    last = q;
-    if (!map.isFree(q, true)) return along;
-  }
-  return std::numeric_limits<double>::infinity();
-}
-
-/// A sliding-window map with the planners that run on it; the demo keeps two, which
-/// differ in their inflation only.
+/// A sliding-window map seen through the altitude band, with the local planner that
+/// runs on it. The demo keeps two maps, which differ in their inflation only: the
+/// main one plans; the rescue one (the bare radius plus 5 cm) is where an escape from
+/// inside the main margin looks for free space when the main map has none nearby.
 struct PlanningLayer {
-  PlanningLayer(double inflation, const SearchParams& sp, const GridAstarParams& gap)
-      : map(params(inflation)), band(map, kFloor, kCeiling), planner(band, sp), grid(band, gap) {}
-  PlanningLayer(const PlanningLayer&) = delete;  // the planners point at `map`
+  PlanningLayer(double inflation, const SearchParams& sp, const LocalPlannerOptions& lo)
+      : map(params(inflation)), band(map, kFloor, kCeiling), planner(band, sp, lo) {}
+  PlanningLayer(const PlanningLayer&) = delete;  // the planner points at `map`
   PlanningLayer& operator=(const PlanningLayer&) = delete;
   static VoxelMapParams params(double inflation) {
     VoxelMapParams mp;
@@ -292,9 +141,8 @@ struct PlanningLayer {
     return mp;
   }
   VoxelMap map;
-  AltitudeBandMap<VoxelMap> band;  ///< What the planners see: the map within [kFloor, kCeiling].
-  KinoJss<AltitudeBandMap<VoxelMap>> planner;
-  GridAstar<AltitudeBandMap<VoxelMap>> grid;
+  AltitudeBandMap<VoxelMap> band;  ///< What the planner sees: the map within [kFloor, kCeiling].
+  LocalPlanner<AltitudeBandMap<VoxelMap>> planner;
 };
 
 /// Identification flight: the NMPC tracks a lemniscate (peak ~3 m/s) in still air and
@@ -412,40 +260,34 @@ int main(int argc, char** argv) {
   // The searcher bounds the commanded acceleration |a - e_f / m|, which must also
   // cancel the wind: keep the paper's 2 m/s^2 for manoeuvring on top of it.
   sp.a_max = 2.0 + opt.wind.norm();
-  sp.unknown_is_free = false;  // routes through known free space only (see localGoal)
-  GridAstarParams gap;
-  gap.heuristic_weight = 2.0;
-  gap.max_expansions = 300000;
+  // The local planner (FASTER's whole / safe / committed routes, local/local_planner.hpp)
+  // with its defaults: G' 8.5 m along the guide, safe routes 0.3 m from unknown space.
+  const LocalPlannerOptions lo;
   // 20 x 20 x 5 m windows at 0.1 m. The main layer's clearance covers the vehicle
-  // radius (0.25 m) plus the MPC's tracking error (about 0.15 m at worst here); when a
-  // gust has pushed the vehicle inside that margin, the planners run on the rescue
-  // layer (the bare radius plus 5 cm) to get out again.
-  PlanningLayer main_layer(0.45, sp, gap), rescue_layer(0.3, sp, gap);
-  GridPath grid_path;
+  // radius (0.25 m) plus the MPC's tracking error (about 0.15 m at worst here).
+  PlanningLayer main_layer(0.45, sp, lo), rescue_layer(0.3, sp, lo);
   Mpc<ResidualModel> gpmpc(MpcOptions{}, pp.quad, gp);
   Mpc<> nmpc(MpcOptions{}, pp.quad);
   const int horizon = gpmpc.options().horizon;
 
-  SearchResult search;
-  Route route;
+  Route route;  // what the MPC tracks: the planner's committed route, or an escape
   bool have_route = false;
-  const PlanningLayer* route_layer = &main_layer;  // the layer the route is checked on
-  double route_t0 = 0.0, last_plan = -1e9, yaw = kPi / 4, yaw_rate = 0.0;
+  double route_t0 = 0.0, yaw = kPi / 4, yaw_rate = 0.0;
+  double escape_until = -1.0;  // an escape route is flown this long before the next replan
   Vec3 e_f = Vec3::Zero();  // estimated external force [N], world
   Vec3 look = goal;
-  double preferred_turn = 0.0;  // see localGoal
   DepthScan scan;
   std::vector<MpcReferencePoint> ref;
   std::vector<Vec2> flown;
-  double err_sq = 0.0, err_max = 0.0, min_clearance = 1e9, mpc_time = 0.0, plan_time = 0.0;
+  double err_sq = 0.0, err_max = 0.0, min_clearance = 1e9, mpc_time = 0.0, plan_time = 0.0, plan_time_max = 0.0;
   int steps = 0, plans = 0, failed_plans = 0, collisions = 0;
   std::map<std::string, int> failures;
-  int rescues = 0, brakes = 0, escapes = 0, escapes_best_effort = 0, relaxed = 0;
+  int brakes = 0, escapes = 0, escapes_best_effort = 0, fallbacks = 0, contract_violations = 0;
   EscapeOptions escape_options;
   escape_options.a_max = sp.a_max;
   bool reached = false;
   const double vehicle_radius = 0.25;
-  const UnknownClearance unknown_clearance(vehicle_radius + 0.05, main_layer.map.resolution());
+  LocalPlanner<AltitudeBandMap<VoxelMap>>& planner = main_layer.planner;
 
   for (int step = 0; step < static_cast<int>(120.0 / dt); ++step) {
     const double t = step * dt;
@@ -462,108 +304,61 @@ int main(int argc, char** argv) {
       }
     }
 
-    // Replan at 4 Hz, or at once when new obstacles block the route (an escape route
-    // starts inside a margin by definition: it is not checked, only replaced).
-    const double free_ahead = have_route && route_layer && step % 2 == 0
-                                  ? freeDistance(route_layer->map, route, t - route_t0)
-                                  : std::numeric_limits<double>::infinity();
-    const bool blocked = std::isfinite(free_ahead);
-    if (!have_route || t - last_plan >= 0.25 || blocked) {
-      KinoState s{p, plant.velocity()};
+    // Replan at 4 Hz, or at once when new obstacles block the committed route (an
+    // escape route starts inside a margin by definition: it is replaced at the next
+    // replan, not checked).
+    const bool blocked = step % 2 == 0 && !planner.committedIsFree(t);
+    if (!have_route || (t >= escape_until && (blocked || planner.replanDue(t)))) {
+      const KinoState s{p, plant.velocity()};
       Stopwatch sw;
-      Vec3 g = goal;
-      const bool inside_main = !main_layer.map.isFree(p, true);
-      const bool inside_rescue = !rescue_layer.map.isFree(p, true);
-      bool have_goal = false, near_unknown = false;
-      search.status = Status::kStartInCollision;
-      // The main layer first; the rescue layer when the vehicle is inside the main
-      // margin, or when the main layer finds nothing (a pocket the vehicle entered on
-      // the rescue layer can be closed at the main inflation).
-      PlanningLayer* layer = nullptr;
-      // On each layer, local goal and route first keep 0.3 m from unknown space; when
-      // that finds nothing (at the edge of what the camera can see, or near the
-      // window's top), without that margin, as the last resort.
-      for (PlanningLayer* candidate : {&main_layer, &rescue_layer}) {
-        if (!candidate->map.isFree(p, true)) continue;
-        if (candidate == &rescue_layer) ++rescues;
-        layer = candidate;
-        for (const UnknownClearance* uc : {&unknown_clearance, static_cast<const UnknownClearance*>(nullptr)}) {
-          near_unknown = false;
-          have_goal = localGoal(layer->map, layer->grid, uc, p, goal, &preferred_turn, &grid_path, &g, &look);
-          if (have_goal) layer->planner.search(s, KinoState{g, Vec3::Zero()}, e_f / mass, &search);
-          // A route must keep a vehicle radius from unknown space too (it may hide an
-          // obstacle the inflation cannot see): refuse it otherwise.
-          if (uc && have_goal && search.ok() && !uc->routeIsClear(layer->map, search.route, 0.0)) {
-            search.status = Status::kInfeasible;
-            near_unknown = true;
-          }
-          if (have_goal && search.ok()) {
-            if (!uc) ++relaxed;
-            // Without the unknown margin, or on the rescue layer, obstacles can appear
-            // close ahead: fly slowly enough to stop for them (1 m/s: 0.25 m at 2 m/s^2).
-            if (!uc || layer == &rescue_layer) search.route = slowedDown(search.route, 1.0);
-            break;
-          }
-        }
-        if (have_goal && search.ok()) break;
-      }
+      const LocalPlan& plan = planner.replan(t, s, goal, e_f / mass);
       ++plans;
-      // Only complete routes (ending at rest in known free space) replace the current
-      // one: a partial route ends in motion and is not safe to follow to its end.
-      if (have_goal && search.ok()) {
-        route = search.route;
-        route_t0 = t;
-        have_route = true;
-        route_layer = layer;
-      } else {
+      if (!plan.ok()) {
         ++failed_plans;
-        ++failures[inside_rescue  ? std::string("InsideMargin")
-                   : near_unknown ? std::string("NearUnknown")
-                   : have_goal    ? std::string(toString(search.status))
-                                 : std::string("NoLocalGoal")];
-        // Keep a blocked route while it is free on the rescue layer for the braking
-        // distance (plus 0.5 m): it curves around what it was planned around, a
-        // straight brake may not, and the next replan, 0.1 s on, may find a way.
-        const double speed = plant.velocity().norm();
-        const double free_rescue = blocked ? freeDistance(rescue_layer.map, route, t - route_t0) : free_ahead;
-        const bool keep =
-            have_route && t - route_t0 < route.duration() && free_rescue >= speed * speed / 4.0 + 0.5;
-        EscapeResult escape;
-        if (!keep && inside_main) {
-          // No route to keep and none can start here, and holding position next to an
-          // obstacle under the wind drifts into it: move out to the nearest voxel free
-          // on the main layer (else on the rescue layer), away from the obstacle.
-          escape = planEscape(main_layer.map, s, e_f / mass, escape_options);
-          if (escape.route.empty()) escape = planEscape(rescue_layer.map, s, e_f / mass, escape_options);
-          if (opt.trace) {
-            std::printf("    escape %s: target %.2f %.2f %.2f, map clearance %.3f -> min %.3f, %d candidates\n",
-                        toString(escape.status).data(), escape.target.x(), escape.target.y(), escape.target.z(),
-                        escape.start_clearance, escape.min_clearance, escape.candidates);
-          }
-        }
-        if (keep) {
-          // Follow the current route on.
-        } else if (!escape.route.empty()) {
+        ++failures[std::string(toString(plan.status))];
+      }
+      if (plan.replaced && !plan.emergency_brake) {
+        // The planner's contract, checked here too: a violation would be a bug.
+        if (!planner.checkSafe(plan.committed, p)) ++contract_violations;
+      }
+      if (plan.emergency_brake) ++brakes;
+      if (plan.emergency_brake || (!plan.ok() && planner.committedIsBrake())) {
+        // No safe route: rather than the planner's straight brake, move to the nearest
+        // voxel free in the band, never closer to an obstacle than now (local/escape.hpp;
+        // on the main map, else the rescue map). Inside the margin (or outside the
+        // band) a best-effort escape beats braking and holding there under the wind,
+        // which drifts into the obstacle.
+        EscapeResult escape = planEscape(main_layer.band, s, e_f / mass, escape_options);
+        if (escape.route.empty()) escape = planEscape(rescue_layer.band, s, e_f / mass, escape_options);
+        const bool inside = !main_layer.band.isFree(p, true);
+        if (!escape.route.empty() && (escape.ok() || inside)) {
           route = escape.route;
           route_t0 = t;
-          have_route = true;
-          route_layer = nullptr;
+          planner.reset();  // the next replan starts from the measured state
+          escape_until = t + escape_options.min_duration;
           ++escapes;
           if (!escape.ok()) ++escapes_best_effort;
         } else {
-          route = brakingRoute(p, plant.velocity(), e_f / mass, 2.0);
-          route_t0 = t;
-          have_route = true;
-          route_layer = &rescue_layer;  // the brake only has to keep off the obstacles
-          ++brakes;
+          route = plan.committed;
+          route_t0 = plan.t_start;
         }
+      } else if (plan.replaced || !have_route) {
+        route = plan.committed;
+        route_t0 = plan.t_start;
+        if (plan.safe_fallback) ++fallbacks;
       }
-      plan_time += sw.seconds();
-      last_plan = t;
+      have_route = true;
+      if (plan.ok()) look = plan.look;
+      const double ms = sw.seconds();
+      plan_time += ms;
+      plan_time_max = std::max(plan_time_max, ms);
       if (opt.trace) {
-        std::printf("t %6.2f p %6.2f %6.2f %5.2f |v| %4.2f clear %.3f inside %d%d %s%s\n", t, p.x(), p.y(), p.z(),
-                    plant.velocity().norm(), world.distance(p, 5.0), inside_main, inside_rescue,
-                    route_t0 == t ? "new route " : "kept ", (have_goal && search.ok()) ? "planned" : toString(search.status).data());
+        std::printf("t %6.2f p %6.2f %6.2f %5.2f |v| %4.2f clear %.3f G' %6.2f %6.2f %s%s H +%.2f s, %d H tried, "
+                    "%zu expanded%s%s\n",
+                    t, p.x(), p.y(), p.z(), plant.velocity().norm(), world.distance(p, 5.0), plan.local_goal.x(),
+                    plan.local_goal.y(), toString(plan.status).data(), plan.replaced ? " new" : " kept",
+                    plan.t_commit_end - t, plan.stats.h_candidates, plan.stats.expanded, blocked ? " BLOCKED" : "",
+                    plan.ok() ? "" : (": " + plan.message).c_str());
       }
     }
 
@@ -619,11 +414,11 @@ int main(int argc, char** argv) {
   std::printf("  collisions        %d (vehicle radius %.2f m; min clearance to obstacles %.3f m)\n", collisions,
               vehicle_radius, min_clearance);
   std::printf("  tracking error    RMSE %.3f m, max %.3f m\n", std::sqrt(err_sq / std::max(steps, 1)), err_max);
-  std::printf("  replans           %d (%d failed), mean search %.2f ms\n", plans, failed_plans,
-              1e3 * plan_time / std::max(plans, 1));
-  std::printf("  safety            %d replans on the rescue layer, %d escapes from inside a margin (%d best effort), "
-              "%d emergency brakes, %d routes without the unknown-space margin\n",
-              rescues, escapes, escapes_best_effort, brakes, relaxed);
+  std::printf("  replans           %d (%d failed: the committed route was kept), local planner mean %.2f ms, max %.1f ms\n",
+              plans, failed_plans, 1e3 * plan_time / std::max(plans, 1), 1e3 * plan_time_max);
+  std::printf("  safety            %d emergency brakes (%d escapes to free space, %d best effort), %d safe "
+              "fallback routes, %d contract violations\n",
+              brakes, escapes, escapes_best_effort, fallbacks, contract_violations);
   for (const auto& [what, count] : failures) std::printf("    failed: %-16s %d\n", what.c_str(), count);
   std::printf("  MPC step          mean %.3f ms\n", 1e3 * mpc_time / std::max(steps, 1));
   std::printf("  wind estimate     [%.2f %.2f %.2f] m/s^2 at the end\n", e_f.x() / mass, e_f.y() / mass,
@@ -637,13 +432,14 @@ int main(int argc, char** argv) {
   if (const Check saved = svg.save(opt.out); saved) std::printf("  top view          %s\n", opt.out.c_str());
   // One machine-readable line for scripts/soak.
   std::printf("result: seed=%llu obstacles=%d wind=%g,%g,%g mpc=%s reached=%d collisions=%d time=%.2f "
-              "min_clearance=%.3f rmse=%.3f replans=%d failed=%d rescues=%d escapes=%d brakes=%d relaxed=%d\n",
+              "min_clearance=%.3f rmse=%.3f replans=%d failed=%d fallbacks=%d escapes=%d brakes=%d mean_speed=%.2f\n",
               static_cast<unsigned long long>(opt.seed), opt.obstacles, opt.wind.x(), opt.wind.y(), opt.wind.z(),
               opt.nominal ? "nmpc" : "gpmpc", reached ? 1 : 0, collisions, flight_time, min_clearance,
-              std::sqrt(err_sq / std::max(steps, 1)), plans, failed_plans, rescues, escapes, brakes, relaxed);
+              std::sqrt(err_sq / std::max(steps, 1)), plans, failed_plans, fallbacks, escapes, brakes,
+              reached ? (goal - start).norm() / flight_time : 0.0);
   // 0: goal reached without a collision; 1: a ground-truth collision (a safety
   // failure) or an error; 3: no collision but the goal not reached in the time limit
   // (a liveness failure; ctest reports such a flight as skipped, see examples/CMakeLists.txt).
-  if (collisions > 0) return 1;
+  if (collisions > 0 || contract_violations > 0) return 1;
   return reached ? 0 : 3;
 }

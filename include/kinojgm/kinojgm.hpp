@@ -7,6 +7,7 @@
 #include "kinojgm/estimation.hpp"
 #include "kinojgm/gp.hpp"
 #include "kinojgm/io.hpp"
+#include "kinojgm/local.hpp"
 #include "kinojgm/map.hpp"
 #include "kinojgm/model.hpp"
 #include "kinojgm/mpc.hpp"

@@ -42,6 +42,31 @@ Vec3 Route::endVelocity() const {
   return s.velocity(s.duration);
 }
 
+void Route::append(const Route& other) {
+  for (const RouteSegment& s : other.segments()) append(s);
+}
+
+Route Route::slice(double t_begin, double t_end) const {
+  Route out;
+  t_begin = std::clamp(t_begin, 0.0, duration_);
+  t_end = std::clamp(t_end, 0.0, duration_);
+  const RouteSample first = sample(t_begin);
+  out.reset(first.p, first.v);
+  if (!(t_end > t_begin)) return out;
+  for (std::size_t i = 0; i < segments_.size(); ++i) {
+    const RouteSegment& s = segments_[i];
+    const double u0 = std::max(0.0, t_begin - start_times_[i]);
+    const double u1 = std::min(s.duration, t_end - start_times_[i]);
+    if (!(u1 - u0 > 1e-12)) continue;
+    RouteSegment cut = s;
+    cut.a0 = s.acceleration(u0);
+    cut.a_cmd0 = s.commanded(u0);
+    cut.duration = u1 - u0;
+    out.append(cut);  // p0 and v0 become the route's end state (= s at u0)
+  }
+  return out;
+}
+
 RouteSample Route::sample(double t) const {
   RouteSample out;
   if (segments_.empty()) {

@@ -19,6 +19,7 @@
 
 #include <algorithm>
 #include <cstdint>
+#include <utility>
 
 #include "kinojgm/core/types.hpp"
 #include "kinojgm/world/obstacle_world.hpp"
@@ -56,6 +57,20 @@ class AltitudeBandMap {
   bool isFree(const Vec3i& idx, bool unknown_is_free) const {
     return inBand(idx.z()) && map_->isFree(idx, unknown_is_free);
   }
+  /// The map's window test on a global voxel (the band changes no indices).
+  bool inWindow(const Vec3i& idx) const { return map_->inWindow(idx); }
+  /// The map's occupied voxels in `box` (obstacles exist whatever the band; used by
+  /// planEscape's clearance).
+  template <class F>
+  void forEachOccupied(const Aabb& box, F&& f) const {
+    map_->forEachOccupied(box, std::forward<F>(f));
+  }
+  /// Global voxel of p, and a voxel's centre: the map's (the band changes no indices).
+  Vec3i toIndex(const Vec3& p) const { return map_->toIndex(p); }
+  Vec3 toCenter(const Vec3i& idx) const { return map_->toCenter(idx); }
+  /// The map's cell state (occupancy knowledge does not depend on the band; used by
+  /// UnknownClearance, which asks what has been observed).
+  auto state(const Vec3i& idx) const { return map_->state(idx); }
   /// The map's block query with the layers outside the band cleared.
   std::uint64_t freeBlockMask(const Vec3i& first, int k, bool unknown_is_free) const {
     std::uint64_t mask = map_->freeBlockMask(first, k, unknown_is_free);

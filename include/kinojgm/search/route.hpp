@@ -71,6 +71,13 @@ class Route {
   void append(const RouteSegment& segment);
   /// Reserves storage for n segments.
   void reserve(std::size_t n);
+  /// Appends every segment of `other` (its start is taken to be this route's end,
+  /// see append()).
+  void append(const Route& other);
+  /// The part of this route over route times [t_begin, t_end] (clamped to
+  /// [0, duration()]), as a route starting at t = 0 from sample(t_begin): the segments
+  /// it overlaps, cut at both times. Empty (at sample(t_begin)) when t_end <= t_begin.
+  Route slice(double t_begin, double t_end) const;
 
   const std::vector<RouteSegment>& segments() const { return segments_; }
   std::size_t size() const { return segments_.size(); }

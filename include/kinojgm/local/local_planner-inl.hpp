@@ -1,0 +1,506 @@
+#pragma once
+/// @file
+/// LocalPlanner implementation (included by local_planner.hpp).
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <stdexcept>
+#include <string>
+
+#include "kinojgm/core/timing.hpp"
+
+namespace kinojgm {
+
+namespace detail {
+
+inline const LocalPlannerOptions& validatedLocalPlannerOptions(const LocalPlannerOptions& o) {
+  if (const Check c = o.validate(); !c) throw std::invalid_argument(c.message());
+  return o;
+}
+
+inline SearchParams withUnknown(SearchParams p, bool unknown_is_free, std::size_t max_expansions) {
+  p.unknown_is_free = unknown_is_free;
+  if (max_expansions > 0 && (p.max_expansions == 0 || p.max_expansions > max_expansions)) p.max_expansions = max_expansions;
+  return p;
+}
+
+inline GridAstarParams optimisticGuide(GridAstarParams g) {
+  g.unknown_is_free = true;
+  return g;
+}
+
+/// The point `arc` metres along a polyline (its end when shorter).
+inline Vec3 pointAlong(const std::vector<Vec3>& pts, double arc) {
+  if (pts.empty()) return Vec3::Zero();
+  double along = 0.0;
+  for (std::size_t i = 1; i < pts.size(); ++i) {
+    const double l = (pts[i] - pts[i - 1]).norm();
+    if (along + l >= arc) return pts[i];
+    along += l;
+  }
+  return pts.back();
+}
+
+}  // namespace detail
+
+template <class Map, class Searcher>
+LocalPlanner<Map, Searcher>::LocalPlanner(const Map& map, const SearchParams& search, const LocalPlannerOptions& options)
+    : map_(&map),
+      options_(detail::validatedLocalPlannerOptions(options)),
+      whole_params_(detail::withUnknown(search, true, 0)),
+      safe_params_(detail::withUnknown(search, false, options.safe_max_expansions)),
+      whole_(map, whole_params_),
+      safe_(map, safe_params_),
+      guide_(map, detail::optimisticGuide(options.guide)),
+      unknown_(std::max(options.unknown_clearance, 0.0), map.resolution(), options.unknown_blind, options.unknown_ramp) {}
+
+template <class Map, class Searcher>
+void LocalPlanner<Map, Searcher>::reset() {
+  has_committed_ = false;
+  committed_is_brake_ = false;
+  has_local_goal_ = false;
+  last_replan_ = -std::numeric_limits<double>::infinity();
+  whole_failures_ = 0;
+  committed_.reset(Vec3::Zero());
+}
+
+template <class Map, class Searcher>
+RouteSample LocalPlanner<Map, Searcher>::committedReference(double t) const {
+  return committed_.sample(t - committed_t0_);
+}
+
+template <class Map, class Searcher>
+bool LocalPlanner<Map, Searcher>::committedIsFree(double t) const {
+  if (!has_committed_) return true;
+  const double t0 = std::max(0.0, t - committed_t0_);
+  const double dt = options_.sample_spacing / std::max(committed_.maxSpeed(), 0.1);
+  for (double u = t0;; u += dt) {
+    const double s = std::min(u, committed_.duration());
+    if (!map_->isFree(committed_.sample(s).p, false)) return false;
+    if (s >= committed_.duration()) return true;
+  }
+}
+
+template <class Map, class Searcher>
+bool LocalPlanner<Map, Searcher>::replanDue(double t) const {
+  if (!has_committed_) return true;
+  const double since = t - last_replan_;
+  // An emergency brake is unchecked by definition: re-planning it at every tick would
+  // re-anchor it at the measured state (no position hold); retry at the minimum period.
+  if (!committed_is_brake_ && !committedIsFree(t)) return true;
+  if (since < options_.min_replan_period - 1e-9) return false;
+  if (!plan_.ok() || since >= options_.max_replan_period - 1e-9) return true;
+  return t >= plan_.t_commit_end - options_.commit_lead;
+}
+
+template <class Map, class Searcher>
+bool LocalPlanner<Map, Searcher>::isSafePoint(const Vec3& p, const Vec3& vehicle) const {
+  if (!map_->isFree(p, false)) return false;
+  return options_.unknown_clearance <= 0.0 || unknown_.isClearAt(*map_, p, (p - vehicle).norm());
+}
+
+template <class Map, class Searcher>
+Check LocalPlanner<Map, Searcher>::checkSafe(const Route& route, const Vec3& vehicle) const {
+  auto fail = [](const std::string& what, double t) {
+    char buf[64];
+    std::snprintf(buf, sizeof buf, " at route time %.3f s", t);
+    return Error(Status::kInfeasible, "committed route " + what + buf);
+  };
+  if (route.endVelocity().norm() > 1e-6) return fail("does not end at rest", route.duration());
+  const double v_cap = std::max(whole_params_.v_max, route.startVelocity().norm()) * (1.0 + 1e-6) + 1e-9;
+  if (route.maxSpeed() > v_cap) return fail("exceeds v_max", 0.0);
+  if (route.maxCommandedAcceleration() > whole_params_.a_max * (1.0 + 1e-6) + 1e-9)
+    return fail("exceeds a_max (commanded)", 0.0);
+  const double dt = options_.sample_spacing / std::max(route.maxSpeed(), 0.1);
+  for (double u = 0.0;; u += dt) {
+    const double s = std::min(u, route.duration());
+    const Vec3 p = route.sample(s).p;
+    if (!map_->isFree(p, false)) return fail("leaves known free space", s);
+    if (options_.unknown_clearance > 0.0 && !unknown_.isClearAt(*map_, p, (p - vehicle).norm()))
+      return fail("comes within the unknown-space clearance", s);
+    if (s >= route.duration()) break;
+  }
+  return ok();
+}
+
+template <class Map, class Searcher>
+void LocalPlanner<Map, Searcher>::appendHold(const Vec3& e_f, Route* route) const {
+  RouteSegment hold;
+  hold.a_cmd0 = -e_f;
+  hold.duration = options_.hold_duration;
+  route->append(hold);
+}
+
+template <class Map, class Searcher>
+bool LocalPlanner<Map, Searcher>::straightBrake(const RouteSample& h, const Vec3& e_f, const Vec3& vehicle,
+                                                Route* out) const {
+  out->reset(h.p, h.v);
+  const double speed = h.v.norm();
+  const double a_max = whole_params_.a_max;
+  if (speed > 1e-6) {
+    // The largest b with |-b u - e_f| <= a_max (u the unit velocity), capped.
+    const Vec3 u = h.v / speed;
+    const double ue = u.dot(e_f);
+    const double disc = ue * ue - e_f.squaredNorm() + a_max * a_max;
+    if (disc <= 0.0) return false;
+    const double b = std::min(options_.brake_deceleration, (-ue + std::sqrt(disc)) * (1.0 - 1e-9));
+    if (!(b > 1e-3)) return false;
+    RouteSegment s;
+    s.a0 = -b * u;
+    s.a_cmd0 = s.a0 - e_f;
+    s.duration = speed / b;
+    out->append(s);
+  } else if (e_f.norm() > a_max) {
+    return false;
+  }
+  appendHold(e_f, out);
+  // Rest exactly: the brake's end velocity is zero up to rounding.
+  const double dt = options_.sample_spacing / std::max(speed, 0.1);
+  for (double t = 0.0;; t += dt) {
+    const double s = std::min(t, out->duration());
+    if (!isSafePoint(out->sample(s).p, vehicle)) return false;
+    if (s >= out->duration()) return true;
+  }
+}
+
+template <class Map, class Searcher>
+bool LocalPlanner<Map, Searcher>::safeRoute(const RouteSample& h, const Vec3& s_goal, const Vec3& e_f,
+                                            const Vec3& vehicle, Route* out, LocalPlan* plan) {
+  if (!isSafePoint(s_goal, vehicle)) return false;
+  ++plan->stats.safe_searches;
+  safe_.search(KinoState{h.p, h.v}, KinoState{s_goal, Vec3::Zero()}, e_f, &result_);
+  plan->stats.expanded += result_.stats.expanded;
+  plan->stats.safe_status = result_.status;
+  if (!result_.ok()) return false;
+  *out = result_.route;
+  appendHold(e_f, out);
+  return static_cast<bool>(checkSafe(*out, vehicle));
+}
+
+template <class Map, class Searcher>
+Route LocalPlanner<Map, Searcher>::emergencyBrake(const KinoState& state, const Vec3& e_f) const {
+  Route r;
+  r.reset(state.p, state.v);
+  const double speed = state.v.norm();
+  if (speed > 1e-6) {
+    RouteSegment s;
+    const double b = options_.brake_deceleration;
+    s.a0 = -state.v * (b / speed);
+    s.a_cmd0 = s.a0 - e_f;
+    s.duration = speed / b;
+    r.append(s);
+  }
+  appendHold(e_f, &r);
+  return r;
+}
+
+template <class Map, class Searcher>
+bool LocalPlanner<Map, Searcher>::chooseLocalGoal(const Vec3& a, const Vec3& goal, LocalPlan* plan) {
+  const double res = map_->resolution();
+  const Aabb w = map_->window();
+  const double m = options_.window_margin;
+  Vec3 lo(w.min.x() + m, w.min.y() + m, w.min.z() + res), hi(w.max.x() - m, w.max.y() - m, w.max.z() - res);
+  hi = hi.cwiseMax(lo);
+  auto inMargin = [&](const Vec3& p) { return (p.array() >= lo.array()).all() && (p.array() <= hi.array()).all(); };
+  auto freeNear = [&](const Vec3& p, Vec3* out) {
+    if (map_->isFree(p, true)) {
+      *out = p;
+      return true;
+    }
+    for (double r = 0.3; r <= 3.0 + 1e-9; r += 0.3) {
+      for (int k = 0; k < 16; ++k) {
+        const double th = 2.0 * kPi * k / 16;
+        const Vec3 q = p + r * Vec3(std::cos(th), std::sin(th), 0.0);
+        if (inMargin(q) && map_->isFree(q, true)) {
+          *out = q;
+          return true;
+        }
+      }
+    }
+    return false;
+  };
+
+  if (!(goal_ == goal)) {
+    goal_ = goal;
+    has_local_goal_ = false;
+  }
+  const bool terminal = has_local_goal_ && (local_goal_ - goal).norm() < 1e-9;
+  // The current G' may stay when it is still usable at all.
+  const bool usable = has_local_goal_ && whole_failures_ < options_.goal_failures && map_->isFree(local_goal_, true) &&
+                      (terminal || (inMargin(local_goal_) && (local_goal_ - a).norm() > options_.refresh_distance));
+  if (usable && terminal) {
+    plan->local_goal = local_goal_;
+    return true;
+  }
+  auto choose = [&](const Vec3& g) {
+    plan->stats.goal_moved = !has_local_goal_ || (g - local_goal_).norm() > 1e-9;
+    local_goal_ = g;
+    has_local_goal_ = true;
+    plan->local_goal = g;
+    whole_failures_ = 0;
+    return true;
+  };
+  // G itself when it is within the horizon and free.
+  if ((goal - a).norm() <= options_.horizon && inMargin(goal) && map_->isFree(goal, true)) return choose(goal);
+
+  // A fresh guide towards G (clamped into the window), then the turned targets.
+  Vec3 d = goal - a;
+  d.z() = 0.0;
+  const double dist = d.norm();
+  const Vec3 dir = dist > 1e-9 ? Vec3(d / dist) : Vec3::UnitX();
+  const double turns[] = {0.0, 0.5, -0.5, 1.0, -1.0, 1.5, -1.5, 2.1, -2.1};
+  Vec3 fresh = a, fresh_target = a;
+  double fresh_length = 0.0;
+  bool have_fresh = false;
+  for (const double turn : turns) {
+    Vec3 target = turn == 0.0 ? goal : Vec3(a + options_.horizon * (Eigen::AngleAxisd(turn, Vec3::UnitZ()) * dir));
+    if (turn != 0.0) target.z() = goal.z();
+    target = target.cwiseMax(lo).cwiseMin(hi);
+    Vec3 free_target;
+    if (!freeNear(target, &free_target)) continue;
+    const Status st = guide_.search(a, free_target, &guide_path_);
+    plan->stats.guide_status = st;
+    if (st == Status::kStartInCollision || st == Status::kOutOfBounds || st == Status::kInvalidArgument) break;
+    if (st != Status::kOk || guide_path_.points.empty()) continue;
+    Vec3 g = detail::pointAlong(guide_path_.points, options_.horizon);
+    if ((g - a).norm() < 1e-6) continue;
+    // The guide ends at the target: when that is G (moved free), aim at it exactly.
+    if ((g - free_target).norm() < 1e-9 && (free_target - goal).norm() < 1e-9) g = goal;
+    fresh = g;
+    fresh_target = free_target;
+    fresh_length = guide_path_.length;
+    have_fresh = true;
+    // A turned target is a detour by construction: no comparison with the current G'.
+    if (turn != 0.0) fresh_length = std::numeric_limits<double>::infinity();
+    break;
+  }
+  if (!have_fresh) {
+    if (usable) {
+      plan->local_goal = local_goal_;
+      return true;
+    }
+    has_local_goal_ = false;
+    return false;
+  }
+  if (usable && (fresh - local_goal_).norm() > 1e-9) {
+    // Hysteresis: keep the current G' unless the way through it (guide A -> G' -> the
+    // same target) is longer than the fresh guide by more than goal_switch_ratio and
+    // goal_switch_margin, so that the vehicle does not alternate between two ways
+    // around an obstacle, yet gives up a G' that the growing map has made a detour.
+    double via = std::numeric_limits<double>::infinity();
+    if (std::isfinite(fresh_length) && guide_.search(a, local_goal_, &guide_path_) == Status::kOk) {
+      const double first = guide_path_.length;
+      if (guide_.search(local_goal_, fresh_target, &guide_path_) == Status::kOk) via = first + guide_path_.length;
+    }
+    if (!std::isfinite(fresh_length) ||
+        via <= fresh_length * (1.0 + options_.goal_switch_ratio) + options_.goal_switch_margin) {
+      plan->local_goal = local_goal_;
+      return true;
+    }
+  }
+  return choose(fresh);
+}
+
+template <class Map, class Searcher>
+const LocalPlan& LocalPlanner<Map, Searcher>::replan(double t, const KinoState& state, const Vec3& goal,
+                                                       const Vec3& e_f) {
+  Stopwatch clock;
+  LocalPlan& plan = plan_;
+  last_replan_ = t;
+  plan.stats = LocalPlanStats{};
+  plan.replaced = plan.safe_fallback = plan.emergency_brake = false;
+  plan.whole.reset(state.p);
+  plan.safe.reset(state.p);
+  auto finish = [&](Status status, std::string message) -> const LocalPlan& {
+    plan.status = status;
+    plan.message = std::move(message);
+    plan.stats.time_s = clock.seconds();
+    return plan;
+  };
+  if (!std::isfinite(t) || !state.p.allFinite() || !state.v.allFinite() || !goal.allFinite() || !e_f.allFinite())
+    return finish(Status::kInvalidArgument, "LocalPlanner::replan: non-finite time, state, goal or disturbance");
+  if (!options_.bounds.contains(goal))
+    return finish(Status::kInvalidArgument, "LocalPlanner::replan: goal outside the bounds");
+
+  // The plan start A: where the committed route will be when the plan takes effect.
+  const bool on_route =
+      has_committed_ && (committedReference(t).p - state.p).norm() <= options_.max_deviation;
+  Route prefix;
+  KinoState a = state;
+  if (on_route) {
+    prefix = committed_.slice(t - committed_t0_, t + options_.latency - committed_t0_);
+    const RouteSample ra = committedReference(t + options_.latency);
+    a = KinoState{ra.p, ra.v};
+  } else {
+    prefix.reset(state.p, state.v);
+  }
+  const Vec3& vehicle = state.p;
+  const double t_a = t + (on_route ? options_.latency : 0.0);
+
+  Status failure = Status::kOk;
+  std::string why;
+  Vec3 last_safe = a.p;  // the failed whole route's last safe point, for the fallback
+  bool have_last_safe = false;
+  plan.look = goal;
+  if (!chooseLocalGoal(a.p, goal, &plan)) {
+    failure = plan.stats.guide_status == Status::kStartInCollision ? Status::kStartInCollision : Status::kNoPath;
+    why = std::string("no local goal: the guide towards G failed (") + std::string(toString(plan.stats.guide_status)) + ")";
+  } else {
+    plan.look = plan.local_goal;
+    const Status ws = whole_.search(a, KinoState{plan.local_goal, Vec3::Zero()}, e_f, &result_);
+    plan.stats.whole_status = ws;
+    plan.stats.expanded += result_.stats.expanded;
+    if (ws != Status::kOk) {
+      ++whole_failures_;
+      failure = ws == Status::kTimeout || ws == Status::kMaxIterations || ws == Status::kStartInCollision ||
+                        ws == Status::kOutOfBounds || ws == Status::kInvalidArgument
+                    ? ws
+                    : Status::kNoPath;
+      why = "whole route: " + result_.message;
+    } else {
+      whole_failures_ = 0;
+      plan.whole = result_.route;
+      const Route& whole = plan.whole;
+      // Sample the whole route: where it first stops being safe, and its safe points.
+      const double dt = options_.sample_spacing / std::max(whole.maxSpeed(), 0.1);
+      double t_exit = -1.0, arc = 0.0, look_arc = -1.0;
+      Vec3 prev = whole.startPosition();
+      scratch_.clear();
+      std::vector<double>& arcs = scratch_;  // pairs (t, arc) of safe samples, interleaved
+      for (double u = 0.0;; u += dt) {
+        const double s = std::min(u, whole.duration());
+        const Vec3 p = whole.sample(s).p;
+        arc += (p - prev).norm();
+        prev = p;
+        if (look_arc < 0.0 && arc >= 3.0) {
+          plan.look = p;
+          look_arc = arc;
+        }
+        if (t_exit < 0.0) {
+          if (isSafePoint(p, vehicle)) {
+            arcs.push_back(s);
+            arcs.push_back(arc);
+          } else {
+            t_exit = s;
+          }
+        }
+        if (s >= whole.duration()) break;
+      }
+      if (look_arc < 0.0) plan.look = plan.local_goal;
+      auto commit = [&](double t_h, const Route& safe) {
+        Route c;
+        c.reset(prefix.startPosition(), prefix.startVelocity());
+        c.append(prefix);
+        c.append(whole.slice(0.0, t_h));
+        c.append(safe);
+        if (const Check chk = checkSafe(c, vehicle); !chk) {
+          plan.stats.safe_status = Status::kInfeasible;
+          return false;
+        }
+        committed_ = std::move(c);
+        committed_t0_ = t;
+        has_committed_ = true;
+        committed_is_brake_ = false;
+        plan.safe = safe;
+        plan.t_commit_end = t_a + t_h;
+        plan.safe_goal = committed_.endPosition();
+        return true;
+      };
+      bool done = false;
+      if (t_exit < 0.0) {
+        // Safe to its end (which is at rest at G'): commit it whole.
+        Route rest;
+        rest.reset(whole.endPosition());
+        appendHold(e_f, &rest);
+        ++plan.stats.h_candidates;
+        done = commit(whole.duration(), rest);
+      } else {
+        // S: the last safe sample at least safe_goal_backoff before the exit.
+        const std::size_t n = arcs.size() / 2;
+        Vec3 s_goal = a.p;
+        bool have_s = false;
+        if (n > 0) {
+          const double arc_exit = arcs[2 * (n - 1) + 1];
+          for (std::size_t i = n; i-- > 0;) {
+            if (arcs[2 * i + 1] <= arc_exit - options_.safe_goal_backoff) {
+              s_goal = whole.sample(arcs[2 * i]).p;
+              have_s = true;
+              break;
+            }
+          }
+        }
+        if (have_s) {
+          last_safe = s_goal;
+          have_last_safe = true;
+        }
+        // H from late to early, then A itself.
+        for (int k = 1; k <= options_.max_h_candidates + 1 && !done; ++k) {
+          double t_h = k <= options_.max_h_candidates ? t_exit - k * options_.h_step : 0.0;
+          if (t_h <= 0.0) {
+            t_h = 0.0;
+            k = options_.max_h_candidates + 1;  // A is the last candidate
+          }
+          ++plan.stats.h_candidates;
+          const RouteSample h = whole.sample(t_h);
+          Route safe;
+          if ((straightBrake(h, e_f, vehicle, &safe) && commit(t_h, safe)) ||
+              (have_s && safeRoute(h, s_goal, e_f, vehicle, &safe, &plan) && commit(t_h, safe))) {
+            done = true;
+          }
+        }
+      }
+      if (done) {
+        plan.committed = committed_;
+        plan.t_start = committed_t0_;
+        plan.replaced = true;
+        return finish(Status::kOk, "");
+      }
+      failure = Status::kInfeasible;
+      why = "no safe route from any commit point H";
+    }
+  }
+
+  // The replan failed: keep the committed route while it is free (or while braking:
+  // a new brake from the measured state would lose the position the first one holds).
+  if (has_committed_ && (committed_is_brake_ || committedIsFree(t))) {
+    plan.committed = committed_;
+    plan.t_start = committed_t0_;
+    return finish(failure, why + "; the previous committed route is kept");
+  }
+  // Blocked (or none): a safe route from A, else an emergency brake.
+  const RouteSample ra{a.p, a.v, Vec3::Zero(), Vec3::Zero()};
+  Route safe;
+  bool found = straightBrake(ra, e_f, vehicle, &safe);
+  if (!found && has_committed_) found = safeRoute(ra, committed_.endPosition(), e_f, vehicle, &safe, &plan);
+  if (!found && have_last_safe) found = safeRoute(ra, last_safe, e_f, vehicle, &safe, &plan);
+  if (found) {
+    Route c;
+    c.reset(prefix.startPosition(), prefix.startVelocity());
+    c.append(prefix);
+    c.append(safe);
+    found = static_cast<bool>(checkSafe(c, vehicle));
+    if (found) {
+      committed_ = std::move(c);
+      plan.safe = safe;
+      plan.safe_fallback = true;
+    }
+  }
+  committed_is_brake_ = !found;
+  if (!found) {
+    committed_ = emergencyBrake(state, e_f);
+    plan.emergency_brake = true;
+    ++emergency_brakes_;
+  }
+  committed_t0_ = t;
+  has_committed_ = true;
+  plan.committed = committed_;
+  plan.t_start = t;
+  plan.t_commit_end = t_a;
+  plan.safe_goal = committed_.endPosition();
+  plan.replaced = true;
+  return finish(failure, why + (found ? "; a safe route from the plan start replaced the blocked route"
+                                      : "; emergency brake (the committed route is blocked, no safe route)"));
+}
+
+}  // namespace kinojgm

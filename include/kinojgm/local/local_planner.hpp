@@ -1,0 +1,174 @@
+#pragma once
+/// @file
+/// LocalPlanner: the whole / safe / committed routes of FASTER (Tordesillas, Lopez and
+/// How, T-RO 2021), the second stage of KinoJGM (the paper's Fig. 2), on top of a
+/// kinodynamic route searcher (KinoJss by default, KinoRs for the baseline).
+///
+/// At every replan, with A the plan start (where the committed route will be at
+/// t + latency, or the measured state when the vehicle is off its reference):
+///
+/// 1. **G'**, the next goal on the way to G: a geometric guide (GridAstar over the map,
+///    unknown space free) from A towards G (clamped into the window less
+///    window_margin), and G' the guide's point `horizon` metres along it (G itself
+///    when nearer). When the guide towards G fails (G's side enclosed), the target is
+///    turned by +-0.5, 1, 1.5, 2.1 rad about A. G' is stable, so the planner does not
+///    dither between two ways around an obstacle: a fresh guide proposes a new G' at
+///    every replan, but the current G' is kept unless the guide's way through it
+///    (A -> G' -> target) is longer than the fresh guide by more than
+///    goal_switch_ratio and goal_switch_margin; it is replaced at once when it becomes
+///    occupied, leaves the window margin, when A comes within refresh_distance of it,
+///    or after `goal_failures` replans in a row found no whole route to it.
+/// 2. **Whole route** A -> G' at rest: the searcher with unknown space free (its
+///    SearchParams copy has unknown_is_free = true), under the disturbance e_f.
+/// 3. **Commit point H and safe route.** The whole route is sampled every
+///    sample_spacing metres; t_exit is its first sample that is not *safe*: known
+///    free in the map's inflated layer and, with unknown_clearance > 0, no unknown
+///    voxel within that clearance (UnknownClearance, ramped near the vehicle). When
+///    the whole route is safe to its end (it ends at rest at G'), it is committed
+///    whole. Otherwise H runs over t_exit - k h_step, k = 1..max_h_candidates (late to
+///    early, >= 0), then A itself; for each H the safe route is, first, a straight brake
+///    along H's velocity (deceleration brake_deceleration, capped so |a - e_f| <=
+///    a_max), else the searcher with unknown space occupied (unknown_is_free = false)
+///    from H to S at rest, S the whole route's last safe point before t_exit backed
+///    off by safe_goal_backoff. The first H whose safe route passes the safety check
+///    wins: the latest H, i.e. the longest optimistic commitment. Rule measured in
+///    docs/BENCHMARKS.md (local planner).
+/// 4. **Committed route** = the kept piece [t, t + latency] of the previous committed
+///    route, the whole route up to H, the safe route, and a rest of hold_duration: it
+///    ends at rest in known free space. It replaces the previous committed route only
+///    when it passes checkSafe() whole.
+///
+/// When a replan fails (no G', no whole route, no safe route), the previous committed
+/// route is kept while it is still free (it ends at rest in known free space, so
+/// following it is safe). When it is blocked (new occupied voxels on it, see
+/// committedIsFree()), a safe route from A is tried (straight brake, then a search to
+/// the previous route's end S and to the failed whole route's last safe point); only
+/// when that fails too the plan is an **emergency brake** (straight, unchecked: the
+/// caller may escape instead, see local/escape.hpp), reported in
+/// LocalPlan::emergency_brake.
+///
+/// **Contract** (checkSafe(), asserted at every replan of the closed-loop tests): the
+/// committed route ends at rest; every sample of it, at most sample_spacing apart, is
+/// free in the map's inflated layer with unknown space occupied, and keeps the
+/// unknown clearance (ramped from the vehicle's position at commit time); its speed
+/// stays within v_max and its commanded acceleration within a_max (up to 1e-6
+/// relative). Emergency brakes are the only routes exempt, and they are counted.
+///
+/// **When to replan** (replanDue()): at once when the committed route is blocked;
+/// otherwise when the vehicle nears H (commit_lead) or max_replan_period has passed,
+/// not more often than min_replan_period. A fresh optimistic search at every control
+/// tick would replace a route passing a trunk on the left by one passing it on the
+/// right as the map grows; the demo's seed 1 wandered for 30 s that way.
+///
+/// Work, not time: every search is bounded by SearchParams::max_expansions (and the
+/// guide by GridAstarParams::max_expansions), so one seed gives the same flight on
+/// every machine of the same floating-point behaviour; SearchParams::time_budget stays
+/// available to users (it is copied to both searchers).
+///
+/// Requirements: `Map` as for the searchers (search/map_concept.hpp) plus toIndex(p)
+/// and state(idx) for UnknownClearance and window() (VoxelMap, AltitudeBandMap);
+/// `Searcher` constructible from (const Map&, const SearchParams&), with
+/// `Status search(const KinoState&, const KinoState&, const Vec3&, SearchResult*)`.
+/// Holds a reference to the map, which must outlive it. Not thread-safe. No heap
+/// allocation per replan beyond the routes' vectors after the first few replans.
+
+#include <memory>
+#include <vector>
+
+#include "kinojgm/local/local_plan.hpp"
+#include "kinojgm/local/local_planner_options.hpp"
+#include "kinojgm/local/unknown_clearance.hpp"
+#include "kinojgm/search/grid_astar.hpp"
+#include "kinojgm/search/kino_jss.hpp"
+#include "kinojgm/search/search_result.hpp"
+
+namespace kinojgm {
+
+template <class Map, class Searcher = KinoJss<Map>>
+class LocalPlanner {
+ public:
+  using MapType = Map;
+  using SearcherType = Searcher;
+
+  /// Builds the two searchers (whole: unknown free; safe: unknown occupied) on `map`
+  /// from `search` (its unknown_is_free is overridden) and the guide.
+  /// @throws std::invalid_argument with the first invalid option's message (options
+  /// or searcher parameters), as the searchers' constructors do.
+  LocalPlanner(const Map& map, const SearchParams& search, const LocalPlannerOptions& options = {});
+
+  const LocalPlannerOptions& options() const { return options_; }
+  const SearchParams& searchParams() const { return whole_params_; }
+
+  /// One replan at time t [s] from the measured state (p, v), towards the terminal
+  /// goal G, under the disturbance acceleration e_f [m/s^2] (world frame). Returns the
+  /// plan (also kept, see plan()); the committed route it holds is what the vehicle
+  /// must follow from t on (committedReference()).
+  const LocalPlan& replan(double t, const KinoState& state, const Vec3& goal, const Vec3& e_f);
+
+  /// The last replan's result.
+  const LocalPlan& plan() const { return plan_; }
+  /// Whether a committed route exists (after the first replan that made one).
+  bool hasCommitted() const { return has_committed_; }
+  /// The committed route and its start time.
+  const Route& committed() const { return committed_; }
+  double committedStart() const { return committed_t0_; }
+  /// The committed route's state at absolute time t (its end at rest past its end).
+  RouteSample committedReference(double t) const;
+  /// Whether the committed route from absolute time t to its end is still free in the
+  /// map's inflated layer with unknown space occupied (false when new obstacles block
+  /// it: replan at once). True when there is no committed route.
+  bool committedIsFree(double t) const;
+  /// Whether a replan is due at time t (see LocalPlannerOptions, timing): no committed
+  /// route, the committed route blocked (committedIsFree(t) false), the commit point H
+  /// within commit_lead, max_replan_period since the last replan, or the last replan
+  /// failed and min_replan_period has passed. Never within min_replan_period of the
+  /// last replan unless blocked.
+  bool replanDue(double t) const;
+  /// The safety contract (see the file comment) of `route`, the vehicle being at
+  /// `vehicle` when it was committed: kOk, or kInfeasible naming the first violation
+  /// and its route time.
+  Check checkSafe(const Route& route, const Vec3& vehicle) const;
+  /// Forgets the committed route and G' (e.g. after the caller flew an escape route).
+  void reset();
+  /// Whether the committed route is an emergency brake (unchecked; kept by failing
+  /// replans, see replanDue()).
+  bool committedIsBrake() const { return committed_is_brake_; }
+  /// Counts over the planner's lifetime.
+  int emergencyBrakes() const { return emergency_brakes_; }
+
+ private:
+  bool isSafePoint(const Vec3& p, const Vec3& vehicle) const;
+  bool chooseLocalGoal(const Vec3& a, const Vec3& goal, LocalPlan* plan);
+  bool straightBrake(const RouteSample& h, const Vec3& e_f, const Vec3& vehicle, Route* out) const;
+  bool safeRoute(const RouteSample& h, const Vec3& s_goal, const Vec3& e_f, const Vec3& vehicle, Route* out,
+                 LocalPlan* plan);
+  void appendHold(const Vec3& e_f, Route* route) const;
+  Route emergencyBrake(const KinoState& state, const Vec3& e_f) const;
+
+  const Map* map_;
+  LocalPlannerOptions options_;
+  SearchParams whole_params_;
+  SearchParams safe_params_;
+  Searcher whole_;
+  Searcher safe_;
+  GridAstar<Map> guide_;
+  UnknownClearance unknown_;
+  GridPath guide_path_;
+  SearchResult result_;
+  LocalPlan plan_;
+  Route committed_;
+  double committed_t0_{0.0};
+  bool has_committed_{false};
+  bool committed_is_brake_{false};  ///< The committed route is an (unchecked) emergency brake.
+  Vec3 goal_{Vec3::Constant(std::numeric_limits<double>::quiet_NaN())};  ///< G of the current G'.
+  Vec3 local_goal_{Vec3::Zero()};
+  bool has_local_goal_{false};
+  int whole_failures_{0};
+  double last_replan_{-std::numeric_limits<double>::infinity()};
+  int emergency_brakes_{0};
+  std::vector<double> scratch_;  ///< (time, arc length) of the whole route's safe samples.
+};
+
+}  // namespace kinojgm
+
+#include "kinojgm/local/local_planner-inl.hpp"

@@ -1,0 +1,285 @@
+// Tests of local/local_planner.hpp (FASTER's whole / safe / committed routes): the
+// safety contract against the ground truth (ObstacleWorld::distance) and the map, the
+// commit point, the stability of G', the fallbacks and bad input.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <limits>
+
+#include "kinojgm/local/altitude_band.hpp"
+#include "kinojgm/local/local_planner.hpp"
+#include "kinojgm/map/voxel_map.hpp"
+#include "kinojgm/search/kino_jss.hpp"
+#include "kinojgm/search/kino_rs.hpp"
+#include "kinojgm/world/depth_sensor.hpp"
+#include "kinojgm/world/forest.hpp"
+#include "kinojgm/world/obstacle_world.hpp"
+
+namespace kinojgm {
+namespace {
+
+using Band = AltitudeBandMap<VoxelMap>;
+
+VoxelMapParams mapParams(double inflation = 0.45) {
+  VoxelMapParams p;
+  p.inflation = inflation;
+  return p;
+}
+
+SearchParams searchParams() {
+  SearchParams sp;
+  sp.time_budget = 0.0;  // bounded by work only: the same result under any load
+  sp.max_nodes = 20000;
+  sp.max_expansions = 20000;
+  // The commanded acceleration also cancels the 2 m/s^2 wind of the tests (as the demo).
+  sp.a_max = 4.0;
+  return sp;
+}
+
+/// A camera scan from p looking along yaw into `map`.
+void look(const ObstacleWorld& world, DepthSensor& sensor, VoxelMap& map, const Vec3& p, double yaw) {
+  DepthScan scan;
+  ASSERT_TRUE(map.recenter(p));
+  ASSERT_TRUE(sensor.scan(world, p, Quat(Eigen::AngleAxisd(yaw, Vec3::UnitZ())), &scan));
+  ASSERT_TRUE(map.insertPointCloud(scan.origin_W, scan.points_W));
+}
+
+/// The smallest ground-truth clearance along a route, every 1 cm.
+double routeClearance(const ObstacleWorld& world, const Route& r) {
+  double c = std::numeric_limits<double>::infinity();
+  for (double t = 0.0; t <= r.duration() + 1e-9; t += 0.01) c = std::min(c, world.distance(r.sample(t).p, 5.0));
+  return c;
+}
+
+TEST(LocalPlanner, InAKnownEmptyWorldCommitsTheWholeRouteToTheLocalGoalAtRest) {
+  ObstacleWorld world(Aabb{Vec3(-30, -30, -1), Vec3(30, 30, 5)});
+  VoxelMap map(mapParams());
+  ASSERT_TRUE(map.recenter(Vec3(0, 0, 1.5)));
+  map.loadWorld(world);
+  const Band band(map, 1.0, 2.4);
+  LocalPlanner<Band> planner(band, searchParams());
+  const Vec3 goal(25, 0, 1.5);
+  const LocalPlan& plan = planner.replan(0.0, KinoState{Vec3(0, 0, 1.5), Vec3::Zero()}, goal, Vec3::Zero());
+  ASSERT_EQ(plan.status, Status::kOk) << plan.message;
+  EXPECT_NEAR((plan.local_goal - Vec3(8.5, 0, 1.5)).norm(), 0.0, 0.3) << "G' horizon metres towards G";
+  EXPECT_NEAR((plan.whole.endPosition() - plan.local_goal).norm(), 0.0, 1e-6);
+  EXPECT_NEAR((plan.committed.endPosition() - plan.local_goal).norm(), 0.0, 1e-6) << "all known: committed whole";
+  EXPECT_LT(plan.committed.endVelocity().norm(), 1e-6);
+  EXPECT_TRUE(planner.checkSafe(plan.committed, Vec3(0, 0, 1.5)));
+}
+
+/// A forest seen by one scan from the start: the whole route runs on into unknown
+/// space, the committed one ends at rest inside what the camera saw.
+struct PartlySeen {
+  const Vec3 start{-17, -17, 1.5}, goal{17, 17, 1.5};  // before `world`, which uses them
+  ForestParams fp;
+  ObstacleWorld world;
+  VoxelMap map{mapParams()};
+  Band band{map, 1.0, 2.4};
+  DepthSensor sensor;
+  explicit PartlySeen(int obstacles, std::uint64_t seed) : world(make(obstacles, seed)) {
+    look(world, sensor, map, start, kPi / 4);
+  }
+  ObstacleWorld make(int obstacles, std::uint64_t seed) {
+    fp.num_obstacles = obstacles;
+    fp.seed = seed;
+    fp.clear_zones = {start, goal};
+    return *makeRandomForest(fp);
+  }
+};
+
+TEST(LocalPlanner, CommittedRouteStaysInKnownFreeSpaceWhileTheWholeRouteGoesOnIntoUnknownSpace) {
+  int through_unknown = 0;
+  for (std::uint64_t seed = 1; seed <= 4; ++seed) {
+    PartlySeen s(249, seed);
+    LocalPlanner<Band> planner(s.band, searchParams());
+    const LocalPlan& plan = planner.replan(0.0, KinoState{s.start, Vec3::Zero()}, s.goal, Vec3(0, 2, 0));
+    ASSERT_EQ(plan.status, Status::kOk) << "seed " << seed << ": " << plan.message;
+    EXPECT_TRUE(planner.checkSafe(plan.committed, s.start)) << planner.checkSafe(plan.committed, s.start).message();
+    // Every committed sample is known free in the map, and the ground truth agrees.
+    for (double t = 0.0; t <= plan.committed.duration(); t += 0.02) {
+      const Vec3 p = plan.committed.sample(t).p;
+      ASSERT_TRUE(s.map.isFree(p, false)) << "seed " << seed << " t " << t;
+    }
+    EXPECT_GT(routeClearance(s.world, plan.committed), 0.45 - 0.1) << "seed " << seed;
+    EXPECT_LT(plan.committed.endVelocity().norm(), 1e-6);
+    bool unknown = false;
+    for (double t = 0.0; t <= plan.whole.duration(); t += 0.02) unknown |= !s.map.isFree(plan.whole.sample(t).p, false);
+    if (unknown) {
+      ++through_unknown;
+      EXPECT_LT(plan.t_commit_end, plan.whole.duration()) << "H before the whole route leaves known space";
+    }
+    // From rest after one scan the frustum near the lens is narrow: H comes early.
+    EXPECT_GT(plan.t_commit_end, 0.2) << "commits to part of the whole route, not only a stop";
+  }
+  EXPECT_GE(through_unknown, 3) << "the whole routes do plan through unknown space";
+}
+
+TEST(LocalPlanner, LocalGoalStaysPutWhileNothingChangesAndMovesWhenBlocked) {
+  PartlySeen s(249, 2);
+  LocalPlanner<Band> planner(s.band, searchParams());
+  const KinoState at{s.start, Vec3::Zero()};
+  const LocalPlan first = planner.replan(0.0, at, s.goal, Vec3::Zero());
+  ASSERT_EQ(first.status, Status::kOk) << first.message;
+  for (int k = 1; k <= 5; ++k) {
+    const LocalPlan& again = planner.replan(0.25 * k, at, s.goal, Vec3::Zero());
+    EXPECT_EQ(again.local_goal, first.local_goal) << "replan " << k;
+    EXPECT_FALSE(again.stats.goal_moved);
+  }
+  // Block G' with a trunk the map now knows about.
+  ObstacleWorld blocked = s.world;
+  ASSERT_TRUE(blocked.addCylinder(Cylinder{first.local_goal.head<2>(), 0.4, 0.0, 5.0}));
+  s.map.loadWorld(blocked);
+  const LocalPlan& moved = planner.replan(2.0, at, s.goal, Vec3::Zero());
+  EXPECT_TRUE(moved.stats.goal_moved);
+  EXPECT_GT((moved.local_goal - first.local_goal).norm(), 0.3);
+  EXPECT_TRUE(s.band.isFree(moved.local_goal, true)) << "the new G' is free";
+}
+
+TEST(LocalPlanner, BadInputIsRejectedAndKeepsTheCommittedRoute) {
+  PartlySeen s(149, 3);
+  LocalPlannerOptions o;
+  o.bounds = Aabb{Vec3(-20, -20, 0), Vec3(20, 20, 5)};
+  LocalPlanner<Band> planner(s.band, searchParams(), o);
+  const KinoState at{s.start, Vec3::Zero()};
+  ASSERT_EQ(planner.replan(0.0, at, s.goal, Vec3::Zero()).status, Status::kOk);
+  const Route before = planner.committed();
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_EQ(planner.replan(0.1, KinoState{Vec3(nan, 0, 1), Vec3::Zero()}, s.goal, Vec3::Zero()).status,
+            Status::kInvalidArgument);
+  EXPECT_EQ(planner.replan(0.1, at, Vec3(0, nan, 1), Vec3::Zero()).status, Status::kInvalidArgument);
+  EXPECT_EQ(planner.replan(0.1, at, s.goal, Vec3(nan, 0, 0)).status, Status::kInvalidArgument);
+  EXPECT_EQ(planner.replan(nan, at, s.goal, Vec3::Zero()).status, Status::kInvalidArgument);
+  const LocalPlan& outside = planner.replan(0.1, at, Vec3(50, 0, 1.5), Vec3::Zero());
+  EXPECT_EQ(outside.status, Status::kInvalidArgument);
+  EXPECT_NE(outside.message.find("bounds"), std::string::npos);
+  ASSERT_TRUE(planner.hasCommitted());
+  EXPECT_EQ(planner.committed().duration(), before.duration()) << "nothing lost";
+  LocalPlannerOptions bad;
+  bad.h_step = -1.0;
+  EXPECT_THROW((LocalPlanner<Band>(s.band, searchParams(), bad)), std::invalid_argument);
+}
+
+TEST(LocalPlanner, StartInsideAnObstacleReportsIt) {
+  PartlySeen s(249, 1);
+  LocalPlanner<Band> planner(s.band, searchParams());
+  // A point inside a trunk the camera saw.
+  Vec3 inside = s.start;
+  bool found = false;
+  for (double d = 0.5; d < 5.0 && !found; d += 0.05) {
+    inside = s.start + d * Vec3(1, 1, 0).normalized();
+    found = s.map.state(inside) == CellState::kOccupied;
+  }
+  ASSERT_TRUE(found);
+  const LocalPlan& plan = planner.replan(0.0, KinoState{inside, Vec3::Zero()}, s.goal, Vec3::Zero());
+  EXPECT_EQ(plan.status, Status::kStartInCollision) << plan.message;
+  EXPECT_TRUE(plan.emergency_brake) << "nothing committed before and no safe route: the brake (hold)";
+}
+
+/// Flies the committed route perfectly (the reference is the state), scanning at
+/// 10 Hz looking along the velocity, replanning at 4 Hz and when blocked; asserts the
+/// contract at every replan and the ground-truth clearance at every step.
+struct KinematicFlight {
+  bool reached{false};
+  int replans{0}, failed{0}, emergency{0};
+  double time{0.0}, min_clearance{std::numeric_limits<double>::infinity()};
+};
+
+template <class Searcher>
+KinematicFlight flyKinematic(const ObstacleWorld& world, const Vec3& start, const Vec3& goal, const Vec3& e_f,
+                             double limit = 60.0) {
+  VoxelMap map(mapParams());
+  const Band band(map, 1.0, 2.4);
+  DepthSensorParams dp;
+  dp.width = 80;
+  dp.height = 60;
+  DepthSensor sensor(dp);
+  LocalPlanner<Band, Searcher> planner(band, searchParams());
+  KinematicFlight f;
+  double yaw = std::atan2(goal.y() - start.y(), goal.x() - start.x());
+  RouteSample x{start, Vec3::Zero(), Vec3::Zero(), Vec3::Zero()};
+  const double dt = 0.05;
+  for (int step = 0; step * dt < limit; ++step) {
+    const double t = step * dt;
+    if (step % 2 == 0) {
+      // The camera looks along the whole route (LocalPlan::look), as the demo's yaw does.
+      const Vec3 to = planner.plan().look - x.p;
+      if (planner.hasCommitted() && to.head<2>().norm() > 0.5) yaw = std::atan2(to.y(), to.x());
+      look(world, sensor, map, x.p, yaw);
+    }
+    if (planner.replanDue(t)) {
+      const LocalPlan& plan = planner.replan(t, KinoState{x.p, x.v}, goal, e_f);
+      ++f.replans;
+      if (!plan.ok()) ++f.failed;
+      if (plan.emergency_brake) ++f.emergency;
+      if (plan.replaced && !plan.emergency_brake) {
+        const Check c = planner.checkSafe(plan.committed, x.p);
+        EXPECT_TRUE(c) << "t " << t << ": " << c.message();
+      }
+    }
+    x = planner.committedReference(t + dt);
+    f.min_clearance = std::min(f.min_clearance, world.distance(x.p, 5.0));
+    f.time = t + dt;
+    if ((x.p - goal).norm() < 0.5) {
+      f.reached = true;
+      break;
+    }
+  }
+  return f;
+}
+
+TEST(LocalPlanner, KinematicFlightsThroughUnknownForestsStayClearAndReachTheGoal) {
+  // 249 trunks (the demo's density): safe and the goal reached. 499: safe (in the
+  // densest forests the 20 m window's guide can lead into dead ends, so reaching the
+  // goal within the limit is not asserted there).
+  const struct {
+    int obstacles;
+    std::uint64_t seed;
+    double limit;
+    bool must_reach;
+  } cases[] = {{249, 1, 60.0, true}, {249, 2, 60.0, true}, {249, 3, 60.0, true}, {499, 1, 30.0, false},
+               {499, 2, 30.0, false}};
+  for (const auto& c : cases) {
+    ForestParams fp;
+    fp.num_obstacles = c.obstacles;
+    fp.seed = c.seed;
+    const Vec3 start(-17, -17, 1.5), goal(17, 17, 1.5);
+    fp.clear_zones = {start, goal};
+    const ObstacleWorld world = *makeRandomForest(fp);
+    const KinematicFlight f = flyKinematic<KinoJss<Band>>(world, start, goal, Vec3(0, 2, 0), c.limit);
+    std::printf("  %d trunks seed %llu: %s in %.2f s (%.2f m/s), %d replans (%d failed), min clearance %.3f m\n",
+                c.obstacles, static_cast<unsigned long long>(c.seed), f.reached ? "reached" : "NOT reached", f.time,
+                f.reached ? (goal - start).norm() / f.time : 0.0, f.replans, f.failed, f.min_clearance);
+    if (c.must_reach) {
+      EXPECT_TRUE(f.reached) << c.obstacles << " seed " << c.seed;
+    }
+    EXPECT_GT(f.min_clearance, 0.45 - 0.1) << c.obstacles << " seed " << c.seed;
+    EXPECT_EQ(f.emergency, 0) << c.obstacles << " seed " << c.seed;
+  }
+}
+
+TEST(LocalPlanner, AWallAppearingAheadStopsTheVehicleInKnownFreeSpace) {
+  // A wall across the whole world, 12 m ahead: unknown until the camera sees it.
+  ObstacleWorld world(Aabb{Vec3(-30, -30, -1), Vec3(30, 30, 5)});
+  ASSERT_TRUE(world.addBox(Box{Vec3(12, -30, -1), Vec3(12.3, 30, 5)}));
+  const KinematicFlight f = flyKinematic<KinoJss<Band>>(world, Vec3(0, 0, 1.5), Vec3(25, 0, 1.5), Vec3::Zero(), 20.0);
+  EXPECT_FALSE(f.reached);
+  EXPECT_GT(f.min_clearance, 0.45 - 0.1) << "stopped short of the wall";
+  EXPECT_EQ(f.emergency, 0) << "the committed route always had a safe stop";
+}
+
+TEST(LocalPlanner, WorksWithTheKinoRsBaselineToo) {
+  ForestParams fp;
+  fp.num_obstacles = 149;
+  fp.seed = 5;
+  const Vec3 start(-17, -17, 1.5), goal(17, 17, 1.5);
+  fp.clear_zones = {start, goal};
+  const ObstacleWorld world = *makeRandomForest(fp);
+  const KinematicFlight f = flyKinematic<KinoRs<Band>>(world, start, goal, Vec3::Zero());
+  EXPECT_TRUE(f.reached) << f.replans << " replans, " << f.failed << " failed";
+  EXPECT_GT(f.min_clearance, 0.45 - 0.1);
+}
+
+}  // namespace
+}  // namespace kinojgm
