@@ -11,6 +11,7 @@
 #include "kinojgm/map.hpp"
 #include "kinojgm/model.hpp"
 #include "kinojgm/mpc.hpp"
+#include "kinojgm/pipeline.hpp"
 #include "kinojgm/search.hpp"
 #include "kinojgm/sim.hpp"
 #include "kinojgm/world.hpp"

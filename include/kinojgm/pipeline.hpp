@@ -1,5 +1,7 @@
 #pragma once
 /// @file
-/// Umbrella header of the pipeline module: PipelineOptions and its presets.
+/// Umbrella header of the pipeline module: the Pipeline facade, PipelineOptions and
+/// its presets.
 
+#include "kinojgm/pipeline/pipeline.hpp"
 #include "kinojgm/pipeline/pipeline_options.hpp"

@@ -1,0 +1,178 @@
+#pragma once
+/// @file
+/// Pipeline: the KinoJGM system composed, with no middleware and no threads:
+///
+///   addDepthScan -> VoxelMap (two inflations, recentred on the vehicle, seen through
+///   the altitude band) -> LocalPlanner<Searcher> (whole / safe / committed routes,
+///   e_f-aware search) -> CorridorDecomposer (polytopes along the committed route)
+///   -> Mpc<Residual> (GP-MPC, or the NMPC with NoResidual) -> rotor thrusts;
+///   addImu / addOdometry -> ExternalForceEstimator (state and e_f, the paper's
+///   VID-Fusion role; its dynamics include the residual's prediction, so e_f is what
+///   the learnt model does not explain and the two do not count drag twice).
+///
+/// Call order per control period: the sensor inputs as they arrive (each validated,
+/// timestamped, in time order), then step(t). step() replans when the local planner
+/// says it is due (LocalPlanner::replanDue: near the commit point, after
+/// local.max_replan_period, or at once when the committed route is blocked), builds the
+/// corridor of a new committed route, and runs one MPC real-time iteration on the
+/// reference sampled from the route it tracks.
+///
+/// **What the vehicle does when a stage fails** (one place, tested in pipeline_test):
+/// - map: a scan that cannot be inserted (origin outside the window, NaN points) is
+///   refused with its Status; the map keeps what it had.
+/// - estimator: an IMU sample or fix it refuses is reported and dropped; while it is
+///   not healthy (diverged, or never initialised) step() tracks with the last good
+///   state and e_f = 0 and reports the estimator stage's error.
+/// - planner: a failed replan keeps the committed route (it ends at rest in known free
+///   space); a blocked committed route is replaced by a safe route from the plan start,
+///   and only when none exists by an escape to the nearest free voxel in the band
+///   (local/escape.hpp: never closer to an obstacle than now), else the planner's
+///   emergency brake; both are counted.
+/// - corridor: a decomposition that fails leaves the MPC unconstrained for that route
+///   (reported); the committed route is known free at the map's inflation anyway.
+/// - MPC: a step that does not converge applies its fallback command (the MPC's own
+///   shifted plan or hover thrust, see MpcSolution::fallback), reported.
+///
+/// Determinism: with work-bounded searches (SearchParams::time_budget = 0, the
+/// default here) no decision depends on wall-clock time; the same inputs give the same
+/// outputs on one machine. Across machines, glibc's run-time choice of FMA / AVX2
+/// variants of exp / log / sin / cos changes the last bits, which a closed loop
+/// amplifies: identical flights across machines would need a fixed libm (see the
+/// soak's masked runs).
+///
+/// Template parameters: `Map` (VoxelMap), `Searcher` (KinoJss or KinoRs on the band
+/// view), `Residual` (ResidualModel, or NoResidual for the NMPC). The options' planner
+/// and controller fields name the same choice for runFlight(), which instantiates the
+/// matching Pipeline.
+
+#include <limits>
+#include <string>
+#include <vector>
+
+#include "kinojgm/core/result.hpp"
+#include "kinojgm/core/timing.hpp"
+#include "kinojgm/corridor/corridor.hpp"
+#include "kinojgm/corridor/corridor_decomposer.hpp"
+#include "kinojgm/estimation/external_force_estimator.hpp"
+#include "kinojgm/estimation/odometry_measurement.hpp"
+#include "kinojgm/local/altitude_band.hpp"
+#include "kinojgm/local/escape.hpp"
+#include "kinojgm/local/local_planner.hpp"
+#include "kinojgm/map/voxel_map.hpp"
+#include "kinojgm/model/quadrotor_model.hpp"
+#include "kinojgm/mpc/mpc.hpp"
+#include "kinojgm/pipeline/pipeline_options.hpp"
+#include "kinojgm/search/kino_jss.hpp"
+#include "kinojgm/sim/imu.hpp"
+
+namespace kinojgm {
+
+/// One stage's outcome in a step.
+struct StageReport {
+  Status status{Status::kOk};
+  std::string message;
+  double time_s{0.0};  ///< Wall time [s] (reported, never decided on).
+};
+
+/// What step() returns.
+struct PipelineStep {
+  Eigen::Vector4d thrusts{Eigen::Vector4d::Zero()};  ///< Rotor thrusts to apply [N].
+  MpcReferencePoint reference{};                     ///< The reference of the current stage.
+  Vec3 e_f{Vec3::Zero()};                            ///< Disturbance estimate used [m/s^2].
+  bool replanned{false};                             ///< A replan ran in this step.
+  bool escaped{false};                               ///< An escape route was adopted.
+  StageReport map, estimator, planner, corridor, mpc;
+  double step_time_s{0.0};                           ///< Wall time of step() [s].
+};
+
+template <class Map = VoxelMap, class Searcher = KinoJss<AltitudeBandMap<Map>>, class Residual = ResidualModel>
+class Pipeline {
+ public:
+  using Band = AltitudeBandMap<Map>;
+  using State = QuadrotorModel<double>::State;
+  using Thrusts = Eigen::Vector4d;
+
+  /// @throws std::invalid_argument with PipelineOptions::validate()'s message (as the
+  /// modules' constructors).
+  Pipeline(const PipelineOptions& options, const QuadrotorParams& quad, Residual residual = Residual{});
+  Pipeline(const Pipeline&) = delete;  // the planners point at the maps
+  Pipeline& operator=(const Pipeline&) = delete;
+
+  /// Starts at state x0 (hover thrusts assumed) at time t with the estimator initialised
+  /// there. kInvalidArgument for a non-finite state.
+  Check reset(const State& x0, double t);
+  /// The terminal goal G. kInvalidArgument when not finite.
+  Check setGoal(const Vec3& goal);
+  /// An IMU sample (propagates the estimator with the last commanded thrusts).
+  Check addImu(const ImuSample& imu);
+  /// A pose (and optionally velocity) fix for the estimator.
+  Check addOdometry(const OdometryMeasurement& z);
+  /// A depth scan in the world frame: the maps recentre on `origin` and insert it.
+  Check addDepthScan(const Vec3& origin, const std::vector<Vec3>& points);
+  /// A full-state measurement (motion capture, or the simulator's truth): step() then
+  /// tracks from it instead of the estimator's state (e_f still comes from the source
+  /// chosen in the options).
+  Check setStateMeasurement(const State& x);
+  /// One control period at time t.
+  const PipelineStep& step(double t);
+
+  // ---- what it holds ----
+  const PipelineOptions& options() const { return options_; }
+  const VoxelMap& map() const { return main_map_; }
+  const LocalPlanner<Band, Searcher>& planner() const { return planner_; }
+  const LocalPlan& plan() const { return planner_.plan(); }
+  const Route& route() const { return route_; }  ///< What the MPC tracks now.
+  double routeStart() const { return route_t0_; }
+  const Corridor& corridor() const { return corridor_; }
+  const MpcSolution* lastSolution() const { return solution_; }
+  const ExternalForceEstimator& estimator() const { return estimator_; }
+  const State& state() const { return state_; }  ///< The state step() tracked from.
+  const Residual& residual() const { return mpc_.residual(); }  ///< The learnt model (or NoResidual).
+  const Vec3& disturbance() const { return e_f_; }
+
+  /// Counters over the flight.
+  struct Counters {
+    int replans{0}, failed_replans{0}, emergency_brakes{0}, escapes{0}, safe_fallbacks{0}, contract_violations{0};
+    int corridor_failures{0}, mpc_failures{0}, estimator_rejections{0};
+  };
+  const Counters& counters() const { return counters_; }
+
+ private:
+  void reference(double t);
+  void updateCorridor();
+
+  PipelineOptions options_;
+  QuadrotorParams quad_;
+  VoxelMap main_map_;
+  VoxelMap rescue_map_;
+  Band main_band_;
+  Band rescue_band_;
+  LocalPlanner<Band, Searcher> planner_;
+  CorridorDecomposer<Map> decomposer_;
+  Mpc<Residual> mpc_;
+  ExternalForceEstimator estimator_;
+  PipelineStep out_;
+  Counters counters_;
+  Corridor corridor_;
+  Route route_;
+  double route_t0_{0.0};
+  bool have_route_{false};
+  double escape_until_{-std::numeric_limits<double>::infinity()};
+  Vec3 goal_{Vec3::Zero()};
+  bool have_goal_{false};
+  State state_{State::Zero()};
+  bool have_measured_state_{false};
+  Thrusts last_u_{Thrusts::Zero()};
+  Vec3 e_f_{Vec3::Zero()};        ///< For the MPC [m/s^2].
+  Vec3 e_f_plan_{Vec3::Zero()};   ///< Low-passed, for the planner [m/s^2].
+  Vec3 e_f_filter_{Vec3::Zero()}; ///< kImuFilter's estimate [m/s^2].
+  double last_imu_t_{-1.0};
+  double yaw_{0.0}, yaw_rate_{0.0};
+  Vec3 look_{Vec3::Zero()};
+  std::vector<MpcReferencePoint> ref_;
+  const MpcSolution* solution_{nullptr};
+};
+
+}  // namespace kinojgm
+
+#include "kinojgm/pipeline/pipeline-inl.hpp"

@@ -1,0 +1,121 @@
+// Tests of pipeline/pipeline.hpp and sim/flight_runner.hpp: closed-loop flights with
+// the ground truth as the reference (success, no collision, the planner's contract),
+// determinism (the same flight twice gives the same log bit for bit), the failure
+// handling and bad input.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <limits>
+
+#include "kinojgm/pipeline/pipeline.hpp"
+#include "kinojgm/sim/flight_runner.hpp"
+
+namespace kinojgm {
+namespace {
+
+/// A short flight: 20 m through 149 trunks in the paper's first wind.
+FlightScenario shortScenario(std::uint64_t seed) {
+  FlightScenario s = FlightScenario::forestScenario(149, seed, Vec3(0.0, 2.0, 0.0));
+  s.start = Vec3(-10, -10, 1.5);
+  s.goal = Vec3(4, 4, 1.5);
+  s.time_limit = 40.0;
+  return s;
+}
+
+TEST(Pipeline, NmpcFliesAShortForestFlightWithoutCollisionOrContractViolation) {
+  PipelineOptions o = kinojgmPreset();
+  o.controller = ControllerKind::kNmpc;
+  const Result<FlightResult> r = runFlight(shortScenario(2), o);
+  ASSERT_TRUE(r) << r.message();
+  EXPECT_TRUE(r->success) << r->reason << " after " << r->flight_time << " s";
+  EXPECT_EQ(r->collision_steps, 0);
+  EXPECT_GT(r->min_clearance, o.vehicle_radius);
+  EXPECT_EQ(r->contract_violations, 0);
+  EXPECT_LT(r->error_rmse, 0.2) << "the MPC tracks the committed route";
+  ASSERT_FALSE(r->log.empty());
+  EXPECT_NEAR(r->log.front().t, 0.0, 1e-12);
+}
+
+TEST(Pipeline, KinojgmPresetWithCorridorsAndTheEstimatorReachesTheGoal) {
+  const Result<FlightResult> r = runFlight(shortScenario(3), kinojgmPreset());
+  ASSERT_TRUE(r) << r.message();
+  EXPECT_TRUE(r->success) << r->reason;
+  EXPECT_EQ(r->contract_violations, 0);
+  int with_corridor = 0;
+  for (const FlightSample& s : r->log) with_corridor += s.corridor_faces > 0;
+  EXPECT_GT(with_corridor, static_cast<int>(r->log.size()) / 2) << "the MPC is constrained most of the flight";
+  // The estimate follows what the model does not explain (truth includes the 20 Hz noise).
+  EXPECT_LT(r->e_f_rmse, 0.8);
+}
+
+TEST(Pipeline, TheSameFlightTwiceGivesTheSameLogBitForBit) {
+  FlightScenario s = shortScenario(4);
+  s.time_limit = 8.0;
+  const PipelineOptions o = wu2021Preset();
+  const Result<FlightResult> a = runFlight(s, o), b = runFlight(s, o);
+  ASSERT_TRUE(a && b);
+  ASSERT_EQ(a->log.size(), b->log.size());
+  for (std::size_t i = 0; i < a->log.size(); ++i) {
+    ASSERT_EQ(a->log[i].p, b->log[i].p) << "sample " << i;
+    ASSERT_EQ(a->log[i].p_ref, b->log[i].p_ref) << "sample " << i;
+    ASSERT_EQ(a->log[i].e_f_est, b->log[i].e_f_est) << "sample " << i;
+  }
+  EXPECT_EQ(a->replans, b->replans);
+}
+
+TEST(Pipeline, BadInputGivesAStatusAndChangesNothing) {
+  Pipeline<VoxelMap, KinoJss<AltitudeBandMap<VoxelMap>>, NoResidual> p(wu2021Preset(), QuadrotorParams{});
+  const auto hover = QuadrotorModel<double>::hoverState(Vec3(0, 0, 1.5));
+  ASSERT_TRUE(p.reset(hover, 0.0));
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_EQ(p.setGoal(Vec3(nan, 0, 0)).status(), Status::kInvalidArgument);
+  ImuSample bad;
+  bad.t = 0.005;
+  bad.acc_B = Vec3(nan, 0, 0);
+  EXPECT_EQ(p.addImu(bad).status(), Status::kInvalidArgument);
+  EXPECT_EQ(p.addDepthScan(Vec3(nan, 0, 0), {}).status(), Status::kInvalidArgument);
+  auto x = hover;
+  x(0) = nan;
+  EXPECT_EQ(p.setStateMeasurement(x).status(), Status::kInvalidArgument);
+  EXPECT_EQ(p.reset(x, 0.0).status(), Status::kInvalidArgument);
+  // Without a goal the pipeline hovers where it is.
+  const PipelineStep& out = p.step(0.0);
+  EXPECT_TRUE(out.thrusts.allFinite());
+  EXPECT_FALSE(out.replanned);
+  EXPECT_NEAR((out.reference.p - Vec3(0, 0, 1.5)).norm(), 0.0, 1e-9);
+
+  PipelineOptions invalid = kinojgmPreset();
+  invalid.band_min = 3.0;
+  EXPECT_THROW((Pipeline<VoxelMap, KinoJss<AltitudeBandMap<VoxelMap>>, NoResidual>(invalid, QuadrotorParams{})),
+               std::invalid_argument);
+  const Result<FlightResult> r = runFlight(shortScenario(1), invalid);
+  EXPECT_EQ(r.status(), Status::kInvalidArgument);
+  EXPECT_NE(r.message().find("band_min"), std::string::npos) << r.message();
+  FlightScenario s = shortScenario(1);
+  s.imu_period = 0.007;  // does not divide the 50 ms control period
+  EXPECT_EQ(runFlight(s, wu2021Preset()).status(), Status::kInvalidArgument);
+}
+
+TEST(Pipeline, TheKinoRsBaselineFliesSafely) {
+  const Result<FlightResult> r = runFlight(shortScenario(5), wu2021Preset());
+  ASSERT_TRUE(r) << r.message();
+  EXPECT_EQ(r->collision_steps, 0) << r->reason;
+  EXPECT_EQ(r->contract_violations, 0);
+  EXPECT_GT(r->path_length, 5.0) << "it makes progress";
+}
+
+TEST(Pipeline, PresetsDifferWhereTheirMethodsDo) {
+  const PipelineOptions k = kinojgmPreset(), w = wu2021Preset(), z = zhouGpMpcPreset();
+  EXPECT_EQ(k.planner, PlannerKind::kKinoJss);
+  EXPECT_EQ(w.planner, PlannerKind::kKinoRs);
+  EXPECT_EQ(z.planner, PlannerKind::kKinoRs);
+  EXPECT_EQ(w.controller, ControllerKind::kNmpc);
+  EXPECT_EQ(z.controller, ControllerKind::kGpMpc);
+  EXPECT_TRUE(w.disturbance_aware_planning);
+  EXPECT_FALSE(z.disturbance_aware_planning);
+  EXPECT_FALSE(z.disturbance_aware_control);
+  EXPECT_TRUE(k.validate() && w.validate() && z.validate());
+}
+
+}  // namespace
+}  // namespace kinojgm
