@@ -52,10 +52,19 @@ target_include_directories(kinojgm PUBLIC
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(kinojgm
   PUBLIC Eigen3::Eigen
-  PRIVATE fcl ${KINOJGM_NLOPT_TARGET} $<BUILD_INTERFACE:kinojgm_project_options>)
+  PRIVATE fcl ${KINOJGM_NLOPT_TARGET} $<BUILD_INTERFACE:kinojgm_project_options>
+          # Header-only, used by src/io only: consumers of the installed library need none of it.
+          $<BUILD_INTERFACE:nlohmann_json::nlohmann_json>)
+# The flight viewer (KINOJGM_VIEWER): three.js inlined into writeFlightHtml()'s pages.
+include(KinojgmViewer)
 
 # ---------------------------------------------------------------------------
 include(KinojgmInstall)
+
+# kinojgm-view (before tests/, whose viewer tests use it).
+if(KINOJGM_VIEWER_ENABLED)
+  add_subdirectory(tools)
+endif()
 
 if(KINOJGM_BUILD_TESTS)
   enable_testing()

@@ -16,6 +16,8 @@ kinojgm_require(Eigen3 libeigen3-dev 3.4 NO_MODULE)
 kinojgm_require(ccd libccd-dev)
 kinojgm_require(fcl libfcl-dev 0.7)
 kinojgm_require(NLopt libnlopt-cxx-dev 2.7)
+# FLIGHT.json (src/io/flight_json.cpp); header-only and never exported.
+kinojgm_require(nlohmann_json nlohmann-json3-dev 3.10)
 # Debian ships two NLoptConfig.cmake files (nlopt/ and nlopt_cxx/); whichever is
 # found, the C++ API is the header nlopt.hpp from libnlopt-cxx-dev over the C library.
 if(TARGET NLopt::nlopt_cxx)
