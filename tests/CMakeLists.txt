@@ -40,3 +40,26 @@ add_test(NAME consumer_find_package
     -DKINOJGM_CONSUMER_SANITIZE=${KINOJGM_SANITIZE}
     -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run_consumer_test.cmake)
 set_tests_properties(consumer_find_package PROPERTIES TIMEOUT 600)
+
+# The flight viewer (issue 18): make_flight writes a short flight's FLIGHT.json,
+# kinojgm-view turns it into a page, and viewer_browser_test.mjs opens that page in
+# headless Chromium over the DevTools protocol (no console error, expected object
+# counts, the slider moves the vehicle, a non-blank screenshot). Skipped (exit 77)
+# when chromium is missing.
+if(TARGET kinojgm-view)
+  add_executable(make_flight viewer/make_flight.cpp)
+  target_link_libraries(make_flight PRIVATE kinojgm::kinojgm kinojgm_project_options)
+  target_compile_definitions(io_flight_test PRIVATE
+    KINOJGM_VIEW_EXE="$<TARGET_FILE:kinojgm-view>")
+  add_dependencies(io_flight_test kinojgm-view)
+  find_program(KINOJGM_CHROMIUM_EXECUTABLE NAMES chromium chromium-browser google-chrome)
+  set(_chromium "${KINOJGM_CHROMIUM_EXECUTABLE}")
+  if(NOT _chromium)
+    set(_chromium "")
+  endif()
+  add_test(NAME viewer_browser
+    COMMAND "${KINOJGM_NODE_EXECUTABLE}" "${CMAKE_CURRENT_SOURCE_DIR}/viewer/viewer_browser_test.mjs"
+            --make-flight "$<TARGET_FILE:make_flight>" --view "$<TARGET_FILE:kinojgm-view>"
+            --chromium "${_chromium}" --out-dir "${CMAKE_CURRENT_BINARY_DIR}/viewer")
+  set_tests_properties(viewer_browser PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 180)
+endif()

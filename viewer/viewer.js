@@ -139,12 +139,54 @@ function build() {
     const f = u - k;
     return ramp[k].map((c, j) => c + f * (ramp[k + 1][j] - c));
   };
-  const pathGeom = new THREE.BufferGeometry();
-  pathGeom.setAttribute('position', new THREE.BufferAttribute(Float32Array.from(S.p), 3));
-  const pathColours = new THREE.BufferAttribute(new Float32Array(3 * N), 3);
+  // A polyline as a tube (WebGL draws lines one pixel wide whatever the zoom): rings of
+  // `sides` vertices carried along the points with parallel-transported frames.
+  function tubeGeometry(flat, radius, sides = 6) {
+    const n = flat.length / 3;
+    const pos = new Float32Array(3 * n * sides);
+    const p = (i) => new THREE.Vector3(flat[3 * i], flat[3 * i + 1], flat[3 * i + 2]);
+    let normal = null;
+    const t = new THREE.Vector3(), b = new THREE.Vector3(), v = new THREE.Vector3();
+    for (let i = 0; i < n; ++i) {
+      t.copy(p(Math.min(i + 1, n - 1))).sub(p(Math.max(i - 1, 0)));
+      if (t.lengthSq() < 1e-12) t.set(1, 0, 0);
+      t.normalize();
+      if (!normal) normal = Math.abs(t.z) < 0.9 ? new THREE.Vector3(0, 0, 1) : new THREE.Vector3(1, 0, 0);
+      normal.addScaledVector(t, -normal.dot(t));
+      if (normal.lengthSq() < 1e-12) normal.set(-t.y, t.x, 0);
+      normal.normalize();
+      b.crossVectors(t, normal);
+      const c = p(i);
+      for (let k = 0; k < sides; ++k) {
+        const a = 2 * Math.PI * k / sides;
+        v.copy(c).addScaledVector(normal, radius * Math.cos(a)).addScaledVector(b, radius * Math.sin(a));
+        pos.set([v.x, v.y, v.z], 3 * (i * sides + k));
+      }
+    }
+    const index = [];
+    for (let i = 0; i + 1 < n; ++i) {
+      for (let k = 0; k < sides; ++k) {
+        const a = i * sides + k, b2 = i * sides + (k + 1) % sides, c = a + sides, d = b2 + sides;
+        index.push(a, c, b2, b2, c, d);
+      }
+    }
+    const g = new THREE.BufferGeometry();
+    g.setAttribute('position', new THREE.BufferAttribute(pos, 3));
+    g.setIndex(index);
+    g.computeVertexNormals();
+    g.userData = { points: n, sides };
+    return g;
+  }
+  const pathGeom = tubeGeometry(S.p, 0.05);
+  const pathColours = new THREE.BufferAttribute(new Float32Array(3 * N * pathGeom.userData.sides), 3);
   pathGeom.setAttribute('color', pathColours);
-  const path = new THREE.Line(pathGeom, new THREE.LineBasicMaterial({ vertexColors: true }));
+  const path = new THREE.Mesh(pathGeom, new THREE.MeshLambertMaterial({ vertexColors: true }));
   scene.add(path);
+  // The flown path is drawn up to the cursor (setTime sets its draw range); the whole
+  // flight stays visible as a faint line.
+  const fullGeom = new THREE.BufferGeometry();
+  fullGeom.setAttribute('position', new THREE.BufferAttribute(Float32Array.from(S.p), 3));
+  scene.add(new THREE.Line(fullGeom, new THREE.LineBasicMaterial({ color: 0x4a5563, transparent: true, opacity: 0.35 })));
   const refGeom = new THREE.BufferGeometry();
   refGeom.setAttribute('position', new THREE.BufferAttribute(Float32Array.from(S.p_ref), 3));
   const refLine = new THREE.Line(refGeom, new THREE.LineDashedMaterial({ color: 0x555555, dashSize: 0.2, gapSize: 0.15 }));
@@ -159,7 +201,7 @@ function build() {
     colourRange = [0, hi];
     for (let i = 0; i < N; ++i) {
       const c = rampColour(val[i] / hi);
-      pathColours.setXYZ(i, c[0], c[1], c[2]);
+      for (let k = 0; k < pathGeom.userData.sides; ++k) pathColours.setXYZ(i * pathGeom.userData.sides + k, c[0], c[1], c[2]);
     }
     pathColours.needsUpdate = true;
     const stops = [0, 0.25, 0.5, 0.75, 1].map((u) => {
@@ -194,16 +236,16 @@ function build() {
 
   // ---- replans: routes and corridors -----------------------------------------------
   const routeStyles = [
-    { key: 'global', label: 'global route', colour: 0x7b8794 },
-    { key: 'whole', label: 'whole route', colour: 0xf08c00 },
-    { key: 'committed', label: 'committed route', colour: 0x1c5fd6 },
-    { key: 'safe', label: 'safe route', colour: 0x11a36a },
+    { key: 'global', label: 'global route', colour: 0x7b8794, radius: 0.025 },
+    { key: 'whole', label: 'whole route', colour: 0xf08c00, radius: 0.035 },
+    { key: 'committed', label: 'committed route', colour: 0x1c5fd6, radius: 0.045 },
+    { key: 'safe', label: 'safe route', colour: 0x11a36a, radius: 0.055 },
   ];
   const routes = new THREE.Group();
   scene.add(routes);
   const corridorGroup = new THREE.Group();
   scene.add(corridorGroup);
-  const routeMats = Object.fromEntries(routeStyles.map((r) => [r.key, new THREE.LineBasicMaterial({ color: r.colour })]));
+  const routeMats = Object.fromEntries(routeStyles.map((r) => [r.key, new THREE.MeshLambertMaterial({ color: r.colour })]));
   const corridorMat = new THREE.MeshLambertMaterial({ color: 0x4aa3ff, transparent: true, opacity: 0.13, depthWrite: false, side: THREE.DoubleSide });
   const corridorEdgeMat = new THREE.LineBasicMaterial({ color: 0x2b7bd0, transparent: true, opacity: 0.6 });
   const R = D.replans.list;
@@ -215,9 +257,7 @@ function build() {
     for (const st of routeStyles) {
       const pts = rp[st.key];
       if (!pts || pts.length < 6) continue;
-      const g = new THREE.BufferGeometry();
-      g.setAttribute('position', new THREE.BufferAttribute(Float32Array.from(pts), 3));
-      lines.add(new THREE.Line(g, routeMats[st.key]));
+      lines.add(new THREE.Mesh(tubeGeometry(pts, st.radius), routeMats[st.key]));
     }
     const polys = new THREE.Group();
     for (const poly of rp.corridor) {
@@ -233,7 +273,11 @@ function build() {
     replanCache.set(i, o);
     if (replanCache.size > 64) {  // bound the memory of a long scrub
       const first = replanCache.keys().next().value;
-      if (first !== i) replanCache.delete(first);
+      if (first !== i && first !== replanIndex) {
+        const gone = replanCache.get(first);
+        for (const grp of [gone.lines, gone.polys]) grp.traverse((m) => { if (m.geometry) m.geometry.dispose(); });
+        replanCache.delete(first);
+      }
     }
     return o;
   }
@@ -344,6 +388,7 @@ function build() {
     vehicle.quaternion.copy(s.q);
     state.p = [s.p.x, s.p.y, s.p.z];
     state.sample = s.i;
+    pathGeom.setDrawRange(0, 6 * pathGeom.userData.sides * Math.max(lastAtOrBefore(S.t, now), 0));
     const ri = lastAtOrBefore(replanTimes, now);
     if (ri !== replanIndex) {
       if (shownReplan) { routes.remove(shownReplan.lines); corridorGroup.remove(shownReplan.polys); }
@@ -490,7 +535,8 @@ function build() {
   const playButton = $('kv-play');
   function tick(ts) {
     if (!playing) return;
-    const dt = last ? (ts - last) / 1000 : 0;
+    // Frame time, capped so that a stalled tab does not jump to the end.
+    const dt = Math.min(Math.max((ts - last) / 1000, 0), 0.25);
     last = ts;
     const next = now + dt * Number($('kv-speed').value);
     setTime(next >= t1 ? t1 : next);
@@ -502,7 +548,7 @@ function build() {
     playButton.textContent = on ? 'Pause' : 'Play';
     if (on) {
       if (now >= t1) setTime(t0);
-      last = 0;
+      last = performance.now();
       requestAnimationFrame(tick);
     }
   }
@@ -537,7 +583,7 @@ function build() {
       boxes: boxes.count,
       floorBoxes: D.box.length - solidBoxes.length,
       samples: S.count,
-      pathPoints: pathGeom.attributes.position.count,
+      pathPoints: pathGeom.userData.points,
       replans: D.replans.count,
       replansShown: R.length,
       maps: M.count,
