@@ -28,6 +28,11 @@ foreach(src IN LISTS KINOJGM_TEST_SOURCES)
   set_tests_properties(${name} PROPERTIES TIMEOUT 900)
 endforeach()
 
+# io_flight_test checks that the page's embedded data are valid JSON.
+if(TARGET io_flight_test)
+  target_link_libraries(io_flight_test PRIVATE nlohmann_json::nlohmann_json)
+endif()
+
 # The installed package works for a consumer: install into a staging prefix, then
 # configure, build and run tests/consumer against it.
 add_test(NAME consumer_find_package

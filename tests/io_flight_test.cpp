@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cstdio>
+#include <nlohmann/json.hpp>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -295,6 +296,36 @@ TEST(FlightHtml, PageIsSelfContainedWithTheDataInside) {
   EXPECT_EQ(html->find("</script>\""), std::string::npos);
   EXPECT_NE(html->find("test &quot;flight&quot; &lt;/script&gt;"), std::string::npos);
   EXPECT_NE(html->find("\"count\":40"), std::string::npos);
+}
+
+// The JSON the page parses (the content of its kv-data script element).
+std::string embeddedData(const std::string& html) {
+  const std::string open = "<script type=\"application/json\" id=\"kv-data\">";
+  const std::size_t a = html.find(open);
+  if (a == std::string::npos) return {};
+  const std::size_t b = html.find("</script>", a);
+  return html.substr(a + open.size(), b - a - open.size());
+}
+
+TEST(FlightHtml, EmbeddedDataAreValidJsonForFullAndMinimalRecords) {
+  if (!flightViewerAvailable()) GTEST_SKIP() << "built without the viewer (KINOJGM_VIEWER=OFF)";
+  FlightRecord minimal;
+  FlightSample s;
+  minimal.samples = {s};  // no compute stages, no replans, no maps
+  FlightRecord empty;     // not even a sample
+  for (const FlightRecord* r : {&minimal, &empty}) {
+    const Result<std::string> html = flightHtml(*r);
+    ASSERT_TRUE(html) << html;
+    EXPECT_TRUE(nlohmann::json::accept(embeddedData(*html))) << embeddedData(*html).substr(0, 2000);
+  }
+  const Result<std::string> full = flightHtml(sampleRecord());
+  ASSERT_TRUE(full);
+  const nlohmann::json d = nlohmann::json::parse(embeddedData(*full));
+  EXPECT_EQ(d["samples"]["t"].size(), 40u);
+  EXPECT_EQ(d["samples"]["compute"].size(), 80u);  // 2 stages per sample
+  EXPECT_EQ(d["replans"]["list"].size(), 3u);
+  EXPECT_EQ(d["replans"]["list"][0]["corridor"][0]["f"].size(), 36u);  // a box: 12 triangles
+  EXPECT_EQ(d["maps"]["list"].size(), 2u);
 }
 
 TEST(FlightHtml, MapBudgetThinsSnapshotsNotTheRecord) {

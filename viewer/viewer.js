@@ -30,8 +30,13 @@ try {
   showError('cannot load three.js: ' + e);
 }
 
-const D = JSON.parse($('kv-data').textContent);
-if (THREE) {
+let D = null;
+try {
+  D = JSON.parse($('kv-data').textContent);
+} catch (e) {
+  showError('the flight data are not valid JSON: ' + e);
+}
+if (THREE && D) {
   try {
     build();
   } catch (e) {

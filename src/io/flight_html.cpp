@@ -358,7 +358,9 @@ std::string displayData(const FlightRecord& r, const ViewerOptions& opt) {
   column("ef_true", [&](const FlightSample& s) { o.flat(s.e_f_true); });
   column("ef_est", [&](const FlightSample& s) { o.flat(s.e_f_est); });
   column("status", [&](const FlightSample& s) { o.integer(static_cast<long long>(status_index[s.status])); });
-  {
+  if (stage_names.empty()) {
+    o.s += ",\"compute\":[]";
+  } else {
     Out c(6);  // compute times: microseconds
     column("compute", [&](const FlightSample& s) {
       std::vector<double> row(stage_names.size(), -1.0);

@@ -122,6 +122,7 @@ try {
     state = await evaluate('window.kinojgmViewer ? {ready: kinojgmViewer.ready, errors: kinojgmViewer.errors} : null')
       .catch(() => null);
     if (state && (state.ready || state.errors.length)) break;
+    if (jsErrors.length) break;  // an exception before the viewer could report it
     await sleep(100);
   }
   console.log(`page built in ${Date.now() - started} ms`);
