@@ -11,7 +11,9 @@ find_program(KINOJGM_NPM_EXECUTABLE npm)
 option(KINOJGM_VIEWER "Build the 3-D flight viewer (needs node and npm at configure time)" ON)
 
 set(KINOJGM_VIEWER_ENABLED OFF)
-if(KINOJGM_VIEWER)
+if(NOT KINOJGM_VIEWER)
+  message(STATUS "kinojgm: the flight viewer is off (KINOJGM_VIEWER=OFF)")
+elseif(TRUE)
   if(NOT KINOJGM_NODE_EXECUTABLE OR NOT KINOJGM_NPM_EXECUTABLE)
     message(WARNING "kinojgm: the flight viewer is disabled: node or npm was not found "
                     "(apt-get install nodejs npm, or run scripts/install-deps, then reconfigure). "

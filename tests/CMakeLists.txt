@@ -67,4 +67,9 @@ if(TARGET kinojgm-view)
             --make-flight "$<TARGET_FILE:make_flight>" --view "$<TARGET_FILE:kinojgm-view>"
             --chromium "${_chromium}" --out-dir "${CMAKE_CURRENT_BINARY_DIR}/viewer")
   set_tests_properties(viewer_browser PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 180)
+else()
+  # Named in the test list all the same, so a machine without node says why.
+  add_test(NAME viewer_browser
+    COMMAND sh -c "echo 'SKIP: the flight viewer is not built (KINOJGM_VIEWER=OFF, or node, npm or CLI11 missing when kinojgm was configured)'; exit 77")
+  set_tests_properties(viewer_browser PROPERTIES SKIP_RETURN_CODE 77)
 endif()

@@ -81,6 +81,7 @@ std::string tempPath(const std::string& name) {
   return (fs::temp_directory_path() / ("kinojgm_io_flight_" + std::to_string(::getpid()) + "_" + name)).string();
 }
 
+#ifdef KINOJGM_VIEW_EXE
 std::string slurp(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   std::ostringstream ss;
@@ -92,6 +93,7 @@ void spit(const std::string& path, const std::string& text) {
   std::ofstream out(path, std::ios::binary);
   out << text;
 }
+#endif
 
 TEST(FlightJson, RoundTripKeepsEveryField) {
   const FlightRecord a = sampleRecord();

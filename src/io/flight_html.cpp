@@ -33,6 +33,7 @@ Check ViewerOptions::validate() const {
 
 bool flightViewerAvailable() { return KINOJGM_HAVE_VIEWER != 0; }
 
+#if KINOJGM_HAVE_VIEWER
 namespace {
 
 // Indices of at most `budget` elements of [0, n), evenly spread, first and last kept.
@@ -484,6 +485,7 @@ std::string displayData(const FlightRecord& r, const ViewerOptions& opt) {
 }
 
 }  // namespace
+#endif  // KINOJGM_HAVE_VIEWER
 
 Result<std::string> flightHtml(const FlightRecord& record, const ViewerOptions& options) {
   if (Check c = options.validate(); !c) return Error(c.status(), c.message());
