@@ -13,7 +13,7 @@ option(KINOJGM_VIEWER "Build the 3-D flight viewer (needs node and npm at config
 set(KINOJGM_VIEWER_ENABLED OFF)
 if(NOT KINOJGM_VIEWER)
   message(STATUS "kinojgm: the flight viewer is off (KINOJGM_VIEWER=OFF)")
-elseif(TRUE)
+else()
   if(NOT KINOJGM_NODE_EXECUTABLE OR NOT KINOJGM_NPM_EXECUTABLE)
     message(WARNING "kinojgm: the flight viewer is disabled: node or npm was not found "
                     "(apt-get install nodejs npm, or run scripts/install-deps, then reconfigure). "

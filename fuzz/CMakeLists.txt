@@ -4,8 +4,9 @@
 # sources instrumented for coverage (-fsanitize=fuzzer-no-link) under ASan and UBSan,
 # so the rest of kinojgm is not rebuilt.
 #
-# Targets: gp_model_file (the model-file loaders, src/gp/json.cpp, model_file.cpp)
-# and csv (src/gp/csv_table.cpp). The YAML configuration target comes with the
+# Targets: gp_model_file (the model-file loaders, src/gp/json.cpp, model_file.cpp),
+# csv (src/gp/csv_table.cpp) and flight_json (the FLIGHT.json reader and writer,
+# src/io/flight_json.cpp over nlohmann-json). The YAML configuration target comes with the
 # Pipeline: add fuzz/config_fuzzer.cpp and a seed corpus under fuzz/corpus/config/,
 # and list the sources it needs in KINOJGM_FUZZ_SOURCES below.
 if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
@@ -16,11 +17,13 @@ set(KINOJGM_FUZZ_FLAGS -fsanitize=fuzzer-no-link,address,undefined,float-cast-ov
                        -fno-omit-frame-pointer -gline-tables-only)
 file(GLOB KINOJGM_FUZZ_SOURCES CONFIGURE_DEPENDS
      "${PROJECT_SOURCE_DIR}/src/gp/*.cpp" "${PROJECT_SOURCE_DIR}/src/model/*.cpp" "${PROJECT_SOURCE_DIR}/src/core/*.cpp")
+list(APPEND KINOJGM_FUZZ_SOURCES "${PROJECT_SOURCE_DIR}/src/io/flight_json.cpp"
+     "${PROJECT_SOURCE_DIR}/src/io/flight_record.cpp" "${PROJECT_SOURCE_DIR}/src/io/atomic_file.cpp")
 add_library(kinojgm_fuzz_lib STATIC ${KINOJGM_FUZZ_SOURCES})
 target_include_directories(kinojgm_fuzz_lib PUBLIC "${PROJECT_SOURCE_DIR}/include" PRIVATE "${PROJECT_SOURCE_DIR}/src")
 target_compile_features(kinojgm_fuzz_lib PUBLIC cxx_std_17)
 target_compile_options(kinojgm_fuzz_lib PRIVATE ${KINOJGM_FUZZ_FLAGS})
-target_link_libraries(kinojgm_fuzz_lib PUBLIC Eigen3::Eigen PRIVATE ${KINOJGM_NLOPT_TARGET})
+target_link_libraries(kinojgm_fuzz_lib PUBLIC Eigen3::Eigen PRIVATE ${KINOJGM_NLOPT_TARGET} nlohmann_json::nlohmann_json)
 
 file(GLOB KINOJGM_FUZZERS CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/*_fuzzer.cpp")
 foreach(src IN LISTS KINOJGM_FUZZERS)
