@@ -67,6 +67,13 @@ if(TARGET kinojgm-view)
             --make-flight "$<TARGET_FILE:make_flight>" --view "$<TARGET_FILE:kinojgm-view>"
             --chromium "${_chromium}" --out-dir "${CMAKE_CURRENT_BINARY_DIR}/viewer")
   set_tests_properties(viewer_browser PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 180)
+  # The 10 MB budget of a 60 s flight's page (make_flight --long: 249 trunks, a map
+  # snapshot per replan), no browser needed.
+  add_test(NAME viewer_page_size_60s
+    COMMAND "${KINOJGM_NODE_EXECUTABLE}" "${CMAKE_CURRENT_SOURCE_DIR}/viewer/viewer_browser_test.mjs"
+            --size-only 1 --make-flight "$<TARGET_FILE:make_flight>" --view "$<TARGET_FILE:kinojgm-view>"
+            --out-dir "${CMAKE_CURRENT_BINARY_DIR}/viewer")
+  set_tests_properties(viewer_page_size_60s PROPERTIES TIMEOUT 180)
 else()
   # Named in the test list all the same, so a machine without node says why.
   add_test(NAME viewer_browser

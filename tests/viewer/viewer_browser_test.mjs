@@ -9,7 +9,8 @@
 // path points; moving the slider moves the vehicle and updates map, routes and
 // corridor; play advances time; a screenshot of the scene is not blank (decoded here
 // with node:zlib). Exit 0 pass, 1 fail, 77 skip (no chromium). --long 1 uses make_flight's
-// 60 s flight (for measuring; ctest runs the short one).
+// 60 s flight (for measuring; ctest runs the short one). --size-only 1 only checks that
+// the 60 s flight's page stays under 10 MB (ctest: viewer_page_size_60s).
 import { spawn, execFileSync } from 'node:child_process';
 import { existsSync, mkdirSync, mkdtempSync, rmSync, statSync, writeFileSync } from 'node:fs';
 import { tmpdir } from 'node:os';
@@ -19,6 +20,21 @@ import { inflateSync } from 'node:zlib';
 
 const args = {};
 for (let i = 2; i < process.argv.length; i += 2) args[process.argv[i].replace(/^--/, '')] = process.argv[i + 1] ?? '';
+if (args['size-only'] === '1') {
+  // The page-size budget of a 60 s flight, without a browser.
+  for (const k of ['make-flight', 'view', 'out-dir']) {
+    if (!args[k]) { console.error(`missing --${k}`); process.exit(2); }
+  }
+  mkdirSync(args['out-dir'], { recursive: true });
+  const json = join(args['out-dir'], 'FLIGHT_60s.json');
+  const page = join(args['out-dir'], 'flight_60s.html');
+  console.log(execFileSync(args['make-flight'], [json, '--long'], { encoding: 'utf8' }).trim());
+  console.log(execFileSync(args.view, [json, '-o', page], { encoding: 'utf8' }).trim());
+  const mb = statSync(page).size / 1e6;
+  const ok = mb < 10;
+  console.log(`${ok ? 'ok  ' : 'FAIL'} the page of a 60 s flight is ${mb.toFixed(2)} MB (budget 10 MB)`);
+  process.exit(ok ? 0 : 1);
+}
 if (!args.chromium || !existsSync(args.chromium)) {
   console.log('SKIP: chromium was not found when kinojgm was configured (apt-get install chromium, then reconfigure)');
   process.exit(77);
