@@ -168,9 +168,7 @@ int main(int argc, char** argv) {
   map_params.window_size = Vec3(20.0, 20.0, 5.0);
   VoxelMap map(map_params);
   rec.map_resolution = map.resolution();
-  DepthSensorParams sp;
-  sp.width = 120;
-  sp.height = 90;
+  DepthSensorParams sp;  // the default camera: 160 x 120, 90 x 60 deg, 5 m
   DepthSensor sensor(sp);
   DepthScan scan;
 
