@@ -16,7 +16,8 @@
 // --nominal flies the nominal NMPC instead of GP-MPC (everything else as the preset);
 // --true-state tracks from the simulator's state instead of the estimator's;
 // --out-dir writes DIR/flight.svg (top view), DIR/flight.csv (the log) and
-// DIR/summary.json.
+// DIR/summary.json, DIR/flight.json (the FLIGHT.json format of io/flight_json.hpp) and
+// DIR/flight.html (the 3-D viewer, io/flight_html.hpp).
 // Exit status 0 when the goal is reached without any ground-truth collision, 1 on a
 // collision (or an error), 2 on bad arguments, 3 when nothing collided but the goal
 // was not reached in time.
@@ -123,6 +124,7 @@ int main(int argc, char** argv) {
   if (a.nominal) options.controller = ControllerKind::kNmpc;
   FlightScenario scenario = FlightScenario::forestScenario(a.obstacles, a.seed, a.wind);
   scenario.true_state = a.true_state;
+  scenario.record = !a.out_dir.empty();
   if (!a.quiet && isatty(STDERR_FILENO)) scenario.progress = progress;
 
   const Result<FlightResult> flown = runFlight(scenario, options);
@@ -166,6 +168,19 @@ int main(int argc, char** argv) {
     if (FILE* f = std::fopen((a.out_dir + "/summary.json").c_str(), "w")) {
       std::fprintf(f, "%s\n", r.summaryJson().c_str());
       std::fclose(f);
+    }
+    FlightRecord record = r.record;
+    char name[160];
+    std::snprintf(name, sizeof name, "fly_forest %s seed %llu, %d trunks, wind %g,%g,%g", a.preset.c_str(),
+                  static_cast<unsigned long long>(a.seed), a.obstacles, a.wind.x(), a.wind.y(), a.wind.z());
+    record.name = name;
+    if (const Check c = writeFlightJson(record, a.out_dir + "/flight.json"); !c)
+      std::fprintf(stderr, "fly_forest: %s\n", c.message().c_str());
+    if (flightViewerAvailable()) {
+      if (const Check c = writeFlightHtml(record, a.out_dir + "/flight.html"); c)
+        std::printf("  3-D viewer        %s/flight.html (open it in a browser)\n", a.out_dir.c_str());
+      else
+        std::fprintf(stderr, "fly_forest: %s\n", c.message().c_str());
     }
   }
   if (forest) {

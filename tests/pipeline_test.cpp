@@ -42,7 +42,7 @@ TEST(Pipeline, KinojgmPresetWithCorridorsAndTheEstimatorReachesTheGoal) {
   EXPECT_TRUE(r->success) << r->reason;
   EXPECT_EQ(r->contract_violations, 0);
   int with_corridor = 0;
-  for (const FlightSample& s : r->log) with_corridor += s.corridor_faces > 0;
+  for (const FlightLogSample& s : r->log) with_corridor += s.corridor_faces > 0;
   EXPECT_GT(with_corridor, static_cast<int>(r->log.size()) / 2) << "the MPC is constrained most of the flight";
   // The estimate follows what the model does not explain (truth includes the 20 Hz noise).
   EXPECT_LT(r->e_f_rmse, 0.8);

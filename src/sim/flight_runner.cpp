@@ -99,6 +99,16 @@ Result<FlightResult> fly(const FlightScenario& sc, const PipelineOptions& opt, c
   DepthSensor sensor(opt.camera);
   DepthScan scan;
   if (const Check c = pipeline.reset(plant.state(), 0.0); !c) return Error(c.status(), c.message());
+  if (sc.record) {
+    result.record.setWorld(world);
+    result.record.start = sc.start;
+    result.record.goal = sc.goal;
+    result.record.map_resolution = opt.map.resolution;
+    char buf[160];
+    std::snprintf(buf, sizeof buf, "n_f = [%g, %g, %g] m/s^2 + noise <= %g", sc.wind.nominal_acc.x(),
+                  sc.wind.nominal_acc.y(), sc.wind.nominal_acc.z(), sc.wind.noise_bound);
+    result.record.disturbance = buf;
+  }
   if (const Check c = pipeline.setGoal(sc.goal); !c) return Error(c.status(), c.message());
 
   const double dt = sc.imu_period;
@@ -127,7 +137,7 @@ Result<FlightResult> fly(const FlightScenario& sc, const PipelineOptions& opt, c
       if (sc.true_state) static_cast<void>(pipeline.setStateMeasurement(plant.state()));
       const PipelineStep& out = pipeline.step(t);
       u = out.thrusts;
-      FlightSample s;
+      FlightLogSample s;
       s.t = t;
       s.p = plant.position();
       s.v = plant.velocity();
@@ -153,6 +163,39 @@ Result<FlightResult> fly(const FlightScenario& sc, const PipelineOptions& opt, c
       ++err_n;
       result.path.push_back(s.p);
       result.log.push_back(s);
+      if (sc.record) {
+        FlightSample r;
+        r.t = t;
+        r.p = s.p;
+        r.v = s.v;
+        r.q = s.q;
+        r.p_ref = s.p_ref;
+        r.tracking_error = (s.p - s.p_ref).norm();
+        r.e_f_est = mass * s.e_f_est;
+        r.compute = {{"planner", out.replanned ? out.planner.time_s : 0.0}, {"mpc", out.mpc.time_s},
+                     {"corridor", out.replanned ? out.corridor.time_s : 0.0}};
+        r.status = out.escaped ? "escape" : std::string(toString(s.planner));
+        result.record.samples.push_back(std::move(r));
+        if (out.replanned) {
+          FlightReplan rp;
+          rp.t = t;
+          rp.status = std::string(toString(out.planner.status));
+          auto sampled = [](const Route& route, PointCloud* pts) {
+            for (double u = 0.0; u < route.duration(); u += 0.1) pts->push_back(route.sample(u).p);
+            pts->push_back(route.endPosition());
+          };
+          const LocalPlan& plan = pipeline.plan();
+          if (!plan.whole.empty()) sampled(plan.whole, &rp.whole_route);
+          if (!plan.safe.empty()) sampled(plan.safe, &rp.safe_route);
+          sampled(pipeline.route().slice(t - pipeline.routeStart(), pipeline.route().duration()), &rp.committed_route);
+          rp.corridor = pipeline.corridor().polytopes;
+          result.record.replans.push_back(std::move(rp));
+          FlightMapSnapshot m;
+          m.t = t;
+          pipeline.map().occupiedCentres(pipeline.map().window(), &m.occupied);
+          result.record.maps.push_back(std::move(m));
+        }
+      }
       if (sc.progress && t >= next_progress) {
         sc.progress(t, (s.p - sc.goal).norm(), sc.progress_user);
         next_progress = t + 1.0;
@@ -167,6 +210,7 @@ Result<FlightResult> fly(const FlightScenario& sc, const PipelineOptions& opt, c
     const Vec3 truth = plant.modelErrorForceW() / mass - pipeline.residual().mean(plant.state());
     if (!result.log.empty() && i % control_every == 0) {
       result.log.back().e_f_true = truth;
+      if (sc.record) result.record.samples.back().e_f_true = mass * truth;
       ef_sq += (result.log.back().e_f_est - truth).squaredNorm();
     }
     const ImuSample sample = imu.measure(plant, dt);
@@ -257,7 +301,7 @@ Check FlightResult::writeCsv(const std::string& path) const {
   f << "t,x,y,z,vx,vy,vz,qw,qx,qy,qz,x_ref,y_ref,z_ref,ef_true_x,ef_true_y,ef_true_z,ef_est_x,ef_est_y,ef_est_z,"
        "clearance,corridor_polytopes,replanned,planner_status,step_time\n";
   char buf[512];
-  for (const FlightSample& s : log) {
+  for (const FlightLogSample& s : log) {
     std::snprintf(buf, sizeof buf,
                   "%.3f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,"
                   "%.4f,%d,%d,%s,%.6f\n",

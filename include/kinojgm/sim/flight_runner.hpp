@@ -28,6 +28,7 @@
 
 #include "kinojgm/core/result.hpp"
 #include "kinojgm/core/types.hpp"
+#include "kinojgm/io/flight_record.hpp"
 #include "kinojgm/pipeline/pipeline_options.hpp"
 #include "kinojgm/sim/imu.hpp"
 #include "kinojgm/sim/odometry.hpp"
@@ -54,6 +55,9 @@ struct FlightScenario {
   /// The pipeline tracks from the simulator's true state instead of the estimator's
   /// (the disturbance still comes from the configured source).
   bool true_state{false};
+  /// Record the flight for the 3-D viewer (FlightResult::record: samples, every
+  /// replan's whole / committed / safe routes and corridor, a map snapshot per replan).
+  bool record{false};
   /// Called with a short progress line (sim time, distance to goal) about once per
   /// simulated second when not null.
   void (*progress)(double t, double distance_to_goal, void* user){nullptr};
@@ -71,7 +75,7 @@ struct StageTimes {
 };
 
 /// One log row, every control period.
-struct FlightSample {
+struct FlightLogSample {
   double t{0.0};
   Vec3 p{Vec3::Zero()};          ///< True position [m].
   Vec3 v{Vec3::Zero()};          ///< True velocity [m/s].
@@ -102,8 +106,9 @@ struct FlightResult {
   int contract_violations{0}, corridor_failures{0}, mpc_failures{0}, estimator_rejections{0};
   std::map<std::string, int> replan_failures;  ///< By status name.
   StageTimes map, planner, corridor, mpc, step;
-  std::vector<FlightSample> log;
+  std::vector<FlightLogSample> log;
   std::vector<Vec3> path;        ///< True positions, every control period.
+  FlightRecord record;           ///< Filled when FlightScenario::record (io/flight_json.hpp, io/flight_html.hpp).
 
   /// The log as CSV (one header row, one row per sample). kIoError naming the path.
   Check writeCsv(const std::string& path) const;
