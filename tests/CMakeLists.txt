@@ -20,6 +20,8 @@ foreach(src IN LISTS KINOJGM_TEST_SOURCES)
   add_executable(${name} "${src}")
   target_link_libraries(${name} PRIVATE kinojgm::kinojgm GTest::gtest_main GTest::gmock kinojgm_project_options)
   target_include_directories(${name} PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}")
+  # Committed test data (tests/data/), e.g. model files written by earlier versions.
+  target_compile_definitions(${name} PRIVATE KINOJGM_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data")
   if(name MATCHES "^mpc_" AND KINOJGM_IPOPT_FOUND)
     target_link_libraries(${name} PRIVATE PkgConfig::KINOJGM_IPOPT)
     target_compile_definitions(${name} PRIVATE KINOJGM_HAVE_IPOPT=1)

@@ -619,5 +619,53 @@ TEST(CsvTable, NamesThatNeedQuotesReadBackUnchanged) {
   EXPECT_EQ(again->values, t->values);
 }
 
+// ---------------------------------------------------------------------------
+// Issue 17: files written by the hand-written JSON writer (tests/data/gp_model_v1,
+// committed before the reader moved to nlohmann-json) still load identically.
+
+std::string dataPath(const std::string& name) { return std::string(KINOJGM_TEST_DATA_DIR) + "/gp_model_v1/" + name; }
+
+std::string readFile(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  std::stringstream s;
+  s << f.rdbuf();
+  return s.str();
+}
+
+TEST(ModelFile, FilesWrittenBeforeNlohmannLoadIdentically) {
+  ModelInfo info;
+  const auto exact = loadGaussianProcess<RationalQuadraticKernel>(dataPath("exact_rq.json"), &info);
+  ASSERT_TRUE(exact) << exact.message();
+  EXPECT_EQ(info.input_names, (std::vector<std::string>{"vx", "v \"y\""}));
+  EXPECT_EQ(info.output_name, "ax");
+  const auto sparse = loadSparseGaussianProcess<SquaredExponentialKernel>(dataPath("sparse_se.json"));
+  ASSERT_TRUE(sparse) << sparse.message();
+  const Result<CsvTable> pred = readCsv(dataPath("predictions.csv"));
+  ASSERT_TRUE(pred) << pred.message();
+  // Columns: sparse (0 for exact_rq.json, 1 for sparse_se.json), x0, x1, mean, variance.
+  ASSERT_EQ(pred->values.rows(), 12);
+  for (Eigen::Index i = 0; i < pred->values.rows(); ++i) {
+    const VectorXd z = pred->values.row(i).segment(1, 2).transpose();
+    const bool is_exact = pred->values(i, 0) == 0.0;
+    EXPECT_EQ(is_exact ? exact->mean(z) : sparse->mean(z), pred->values(i, 3)) << "row " << i;
+    EXPECT_EQ(is_exact ? exact->variance(z) : sparse->variance(z), pred->values(i, 4)) << "row " << i;
+  }
+  const Result<ResidualModel> residual = loadResidualModel(dataPath("residual.json"));
+  ASSERT_TRUE(residual) << residual.message();
+  const Result<CsvTable> rp = readCsv(dataPath("residual_predictions.csv"));
+  ASSERT_TRUE(rp) << rp.message();
+  ASSERT_EQ(rp->values.rows(), 4);
+  for (Eigen::Index i = 0; i < rp->values.rows(); ++i) {
+    QuadrotorModel<double>::State x = QuadrotorModel<double>::hoverState();
+    x.segment<3>(StateIndex::kV) = rp->values.row(i).head<3>().transpose();
+    EXPECT_EQ(residual->mean(x), Vec3(rp->values.row(i).segment<3>(3).transpose())) << "row " << i;
+    EXPECT_EQ(residual->variance(x), Vec3(rp->values.row(i).segment<3>(6).transpose())) << "row " << i;
+  }
+  // Saving what was loaded gives the same bytes: the layout is unchanged.
+  EXPECT_EQ(toJson(*exact, info).value(), readFile(dataPath("exact_rq.json")));
+  EXPECT_EQ(toJson(*sparse).value(), readFile(dataPath("sparse_se.json")));
+  EXPECT_EQ(toJson(*residual).value(), readFile(dataPath("residual.json")));
+}
+
 }  // namespace
 }  // namespace kinojgm
