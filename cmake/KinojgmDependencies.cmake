@@ -28,3 +28,8 @@ if(NOT KINOJGM_NLOPT_HPP_DIR)
   message(FATAL_ERROR "kinojgm: the NLopt C++ header nlopt.hpp was not found. On Debian install it with\n"
                       "  apt-get install libnlopt-cxx-dev\nor run scripts/install-deps.")
 endif()
+
+# nlohmann-json reads and writes the GP model files (src/gp/json.cpp). It is
+# header-only and private to the compiled part: no installed header includes it,
+# so consumers of kinojgm::kinojgm do not need it.
+kinojgm_require(nlohmann_json nlohmann-json3-dev 3.10)

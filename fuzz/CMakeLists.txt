@@ -4,7 +4,8 @@
 # sources instrumented for coverage (-fsanitize=fuzzer-no-link) under ASan and UBSan,
 # so the rest of kinojgm is not rebuilt.
 #
-# Targets: gp_model_file (the model-file loaders, src/gp/json.cpp, model_file.cpp)
+# Targets: gp_model_file (the model-file loaders: src/gp/json.cpp over nlohmann-json,
+# model_file.cpp)
 # and csv (src/gp/csv_table.cpp). The YAML configuration target comes with the
 # Pipeline: add fuzz/config_fuzzer.cpp and a seed corpus under fuzz/corpus/config/,
 # and list the sources it needs in KINOJGM_FUZZ_SOURCES below.
@@ -20,7 +21,7 @@ add_library(kinojgm_fuzz_lib STATIC ${KINOJGM_FUZZ_SOURCES})
 target_include_directories(kinojgm_fuzz_lib PUBLIC "${PROJECT_SOURCE_DIR}/include" PRIVATE "${PROJECT_SOURCE_DIR}/src")
 target_compile_features(kinojgm_fuzz_lib PUBLIC cxx_std_17)
 target_compile_options(kinojgm_fuzz_lib PRIVATE ${KINOJGM_FUZZ_FLAGS})
-target_link_libraries(kinojgm_fuzz_lib PUBLIC Eigen3::Eigen PRIVATE ${KINOJGM_NLOPT_TARGET})
+target_link_libraries(kinojgm_fuzz_lib PUBLIC Eigen3::Eigen PRIVATE ${KINOJGM_NLOPT_TARGET} nlohmann_json::nlohmann_json)
 
 file(GLOB KINOJGM_FUZZERS CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/*_fuzzer.cpp")
 foreach(src IN LISTS KINOJGM_FUZZERS)

@@ -232,10 +232,13 @@ TEST(ModelFile, SemanticErrorsAreNamed) {
   expectError(replace("\"type\": \"sparse_gaussian_process\"", "\"type\": \"gaussian_process\""), "jitter");
   expectError("", "line 1");
   expectError("[1, 2]", "not a JSON object");
-  expectError("{\"format\": \"kinojgm-gp\"} trailing", "after the JSON value");
+  // Syntax errors name the line and column of the offending text.
+  expectError("{\"format\": \"kinojgm-gp\"} trailing", "line 1, column 28");
+  expectError("{\"format\": \"kinojgm-gp\"} trailing", "expected end of input");
   expectError(std::string(100, '[') + std::string(100, ']'), "deeper than 64");
   expectError("{\"a\": 1e999}", "out of range");
-  expectError("{\"a\": NaN}", "unexpected character");
+  expectError("{\"a\": NaN}", "line 1, column 7: syntax error");
+  expectError("{\"a\":\n [1, 2,\n  ", "line 3, column 3");
   EXPECT_EQ(loadSparseGaussianProcess<RationalQuadraticKernel>(tempPath("does_not_exist.json")).status(),
             Status::kIoError);
   EXPECT_EQ(saveModel("/nonexistent-dir/model.json", RqGp(RationalQuadraticKernel(1))).status(),
@@ -630,6 +633,19 @@ std::string readFile(const std::string& path) {
   std::stringstream s;
   s << f.rdbuf();
   return s.str();
+}
+
+TEST(ModelFile, NamesThatAreNotUtf8AreWrittenAsReplacementCharacters) {
+  const Data d = data(10, 1, 3);
+  RqGp gp(RationalQuadraticKernel(1));
+  ASSERT_TRUE(gp.fit(d.X, d.y));
+  ModelInfo info;
+  info.input_names = {"v\xff"};
+  const Result<std::string> text = toJson(gp, info);
+  ASSERT_TRUE(text) << text.message();
+  ModelInfo read;
+  ASSERT_TRUE(gaussianProcessFromJson<RationalQuadraticKernel>(*text, &read));
+  EXPECT_EQ(read.input_names, std::vector<std::string>{"v\xEF\xBF\xBD"});
 }
 
 TEST(ModelFile, FilesWrittenBeforeNlohmannLoadIdentically) {

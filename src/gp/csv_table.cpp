@@ -2,7 +2,9 @@
 
 #include <charconv>
 #include <cmath>
+#include <cstdlib>
 #include <set>
+#include <string>
 #include <system_error>
 
 #include "json.hpp"
@@ -22,6 +24,34 @@ std::string_view trim(std::string_view s) {
   while (!s.empty() && (s.front() == ' ' || s.front() == '\t')) s.remove_prefix(1);
   while (!s.empty() && (s.back() == ' ' || s.back() == '\t')) s.remove_suffix(1);
   return s;
+}
+
+// Outcome of parseDecimal().
+enum class DecimalParse { kOk, kInvalid, kOverflow, kNotFinite };
+
+// Parses all of [first, last) as a decimal floating-point number with
+// std::from_chars (no leading '+', no whitespace). A magnitude below the double
+// range rounds to the nearest representable value (0 or a subnormal); one above it
+// is kOverflow; "nan" or "inf" is kNotFinite; anything else that is not exactly
+// one number is kInvalid.
+DecimalParse parseDecimal(const char* first, const char* last, double* out) {
+  if (first == last) return DecimalParse::kInvalid;
+  double v = 0.0;
+  const std::from_chars_result r = std::from_chars(first, last, v);
+  if (r.ptr != last) return DecimalParse::kInvalid;
+  if (r.ec == std::errc::result_out_of_range) {
+    // from_chars reports underflow and overflow alike and leaves v unset; strtod
+    // rounds an underflow to 0 or a subnormal and an overflow to +-HUGE_VAL.
+    const std::string copy(first, last);
+    v = std::strtod(copy.c_str(), nullptr);
+    if (!std::isfinite(v)) return DecimalParse::kOverflow;
+  } else if (r.ec != std::errc()) {
+    return DecimalParse::kInvalid;
+  } else if (!std::isfinite(v)) {
+    return DecimalParse::kNotFinite;
+  }
+  *out = v;
+  return DecimalParse::kOk;
 }
 
 Error lineError(std::size_t line, const std::string& what) {
@@ -106,12 +136,12 @@ Result<CsvTable> parseCsv(std::string_view text) {
       const char* last = f.data() + f.size();
       // One optional sign: a '+' is skipped unless another sign follows ("+-1").
       if (*first == '+' && first + 1 != last && first[1] != '-' && first[1] != '+') ++first;
-      const detail::DecimalParse r = detail::parseDecimal(first, last, &v);
-      if (r == detail::DecimalParse::kOverflow)
+      const DecimalParse r = parseDecimal(first, last, &v);
+      if (r == DecimalParse::kOverflow)
         return lineError(lineno, "column '" + col + "': " + std::string(f) + " is beyond the range of a double");
-      if (r == detail::DecimalParse::kNotFinite)
+      if (r == DecimalParse::kNotFinite)
         return lineError(lineno, "column '" + col + "': " + std::string(f) + " is not finite");
-      if (r != detail::DecimalParse::kOk)
+      if (r != DecimalParse::kOk)
         return lineError(lineno, "column '" + col + "': '" + std::string(f) + "' is not a number");
       values.push_back(v);
       ++field;

@@ -1,60 +1,47 @@
 #pragma once
-// A small, strict JSON reader and writer for kinojgm's model files (RFC 8259:
-// objects, arrays, strings with escapes, numbers, true/false/null). Private to the
-// library: nothing here is installed.
+// JSON of kinojgm's model files on nlohmann-json (Debian's nlohmann-json3-dev):
+// a bounded parse that reports failures as a Status (never an exception), the
+// shortest round-trip number format of the writer, and typed member access whose
+// messages name the member ("kernel.sigma_f: ..."). Private to the library: nothing
+// here is installed, and no nlohmann type appears in an installed header.
 
 #include <Eigen/Core>
 #include <cstddef>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <string_view>
-#include <utility>
-#include <vector>
 
 #include "kinojgm/core/result.hpp"
 
 namespace kinojgm {
 namespace detail {
 
-/// A parsed JSON value.
-struct JsonValue {
-  enum class Type { kNull, kBool, kNumber, kString, kArray, kObject };
-  Type type{Type::kNull};
-  bool boolean{false};
-  double number{0.0};
-  std::string string;
-  std::vector<JsonValue> array;
-  std::vector<std::pair<std::string, JsonValue>> object;  // In file order.
-
-  /// The member `key` of an object, or null when absent (or not an object).
-  const JsonValue* find(std::string_view key) const;
-};
+using Json = nlohmann::json;
 
 /// Resource limit of parseJson(): the most values (numbers, strings, literals,
-/// arrays and objects) a document may hold. A parsed value takes about 125 bytes,
-/// so the limit bounds the parse at about 520 MB; the largest model kinojgm writes
-/// (a residual model of three 1024-point sparse GPs) holds about 3.2 million.
+/// arrays and objects) a document may hold. The largest model kinojgm writes (a
+/// residual model of three 1024-point sparse GPs) holds about 3.2 million.
 inline constexpr std::size_t kMaxJsonValues = std::size_t{1} << 22;
+/// Resource limit of parseJson(): the deepest nesting of arrays and objects.
+inline constexpr int kMaxJsonDepth = 64;
 
 /// Parses a complete JSON document (one value, surrounded only by whitespace).
-/// kParseError with "line L, column C: ..." for malformed or truncated text, nesting
-/// deeper than 64, more than kMaxJsonValues values, numbers above the double range,
-/// or invalid escapes. Numbers below the smallest subnormal read as 0 (or the
-/// nearest subnormal), as strtod rounds them.
-Result<JsonValue> parseJson(std::string_view text);
+/// kParseError with "line L, column C: ..." for malformed or truncated text,
+/// "number out of range" for numbers above the double range, "nesting deeper than
+/// 64", or "more than 4194304 values (the model-file limit)"; the last is checked
+/// by counting commas before anything is parsed or allocated. Numbers below the
+/// smallest subnormal read as 0 (or the nearest subnormal), as strtod rounds them.
+/// Never throws.
+Result<Json> parseJson(std::string_view text);
 
-/// Outcome of parseDecimal().
-enum class DecimalParse { kOk, kInvalid, kOverflow, kNotFinite };
-/// Parses all of [first, last) as a decimal floating-point number with
-/// std::from_chars (no leading '+', no whitespace). A magnitude below the double
-/// range rounds to the nearest representable value (0 or a subnormal); one above it
-/// is kOverflow; "nan" or "inf" is kNotFinite; anything else that is not exactly
-/// one number is kInvalid.
-DecimalParse parseDecimal(const char* first, const char* last, double* out);
+/// Member `key` of an object, or null when absent or `obj` is not an object.
+const Json* findMember(const Json& obj, std::string_view key);
 
 /// Appends the shortest decimal that reads back as exactly x (std::to_chars).
 /// Precondition: x is finite.
 void appendNumber(std::string* out, double x);
-/// Appends a quoted, escaped JSON string.
+/// Appends a quoted, escaped JSON string; bytes that are not UTF-8 become U+FFFD
+/// (a JSON document is UTF-8, so the file stays readable).
 void appendString(std::string* out, std::string_view s);
 /// Appends [a, b, ...].
 void appendArray(std::string* out, const Eigen::Ref<const Eigen::VectorXd>& v);
@@ -62,13 +49,13 @@ void appendArray(std::string* out, const Eigen::Ref<const Eigen::VectorXd>& v);
 void appendMatrix(std::string* out, const Eigen::Ref<const Eigen::MatrixXd>& m, int indent);
 
 // Typed access with messages that name the field ("kernel.sigma_f: ...").
-Result<double> getNumber(const JsonValue& obj, std::string_view key, std::string_view path);
-Result<std::string> getString(const JsonValue& obj, std::string_view key, std::string_view path);
-/// A numeric array; `size` >= 0 requires that length.
-Result<Eigen::VectorXd> getVector(const JsonValue& obj, std::string_view key, std::string_view path,
+Result<double> getNumber(const Json& obj, std::string_view key, std::string_view path);
+Result<std::string> getString(const Json& obj, std::string_view key, std::string_view path);
+/// A numeric array; `size` >= 0 requires that length (checked before allocating).
+Result<Eigen::VectorXd> getVector(const Json& obj, std::string_view key, std::string_view path,
                                   Eigen::Index size = -1);
 /// An array of equally long numeric arrays; rows/cols >= 0 require those sizes.
-Result<Eigen::MatrixXd> getMatrix(const JsonValue& obj, std::string_view key, std::string_view path,
+Result<Eigen::MatrixXd> getMatrix(const Json& obj, std::string_view key, std::string_view path,
                                   Eigen::Index rows = -1, Eigen::Index cols = -1);
 
 }  // namespace detail

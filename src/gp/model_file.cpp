@@ -120,8 +120,8 @@ void appendHeader(std::string* out, ModelType type) {
   *out += ",\n";
 }
 
-Result<ModelType> parseHeader(const JsonValue& doc) {
-  if (doc.type != JsonValue::Type::kObject) return parseError("", "the document is not a JSON object");
+Result<ModelType> parseHeader(const Json& doc) {
+  if (!doc.is_object()) return parseError("", "the document is not a JSON object");
   Result<std::string> format = getString(doc, "format", "");
   if (!format) return parseError("", format.message());
   if (*format != kFormat) return parseError("", "format is '" + *format + "', expected 'kinojgm-gp'");
@@ -139,12 +139,12 @@ Result<ModelType> parseHeader(const JsonValue& doc) {
 bool positiveFinite(double x) { return std::isfinite(x) && x > 0.0; }
 
 // Reads and validates the members of one GP record of `type` from `obj`.
-Result<GpRecord> parseRecord(const JsonValue& obj, ModelType type, const std::string& path) {
-  if (obj.type != JsonValue::Type::kObject) return parseError(path, "expected an object");
+Result<GpRecord> parseRecord(const Json& obj, ModelType type, const std::string& path) {
+  if (!obj.is_object()) return parseError(path, "expected an object");
   GpRecord r;
   r.type = type;
-  const JsonValue* kernel = obj.find("kernel");
-  if (!kernel || kernel->type != JsonValue::Type::kObject) return parseError(path, "kernel: missing or not an object");
+  const Json* kernel = findMember(obj, "kernel");
+  if (!kernel || !kernel->is_object()) return parseError(path, "kernel: missing or not an object");
   const std::string kp = path.empty() ? "kernel" : path + ".kernel";
   Result<std::string> kind = getString(*kernel, "kind", kp);
   if (!kind) return Error(kind.status(), "model file: " + kind.message());
@@ -172,8 +172,8 @@ Result<GpRecord> parseRecord(const JsonValue& obj, ModelType type, const std::st
   if (!positiveFinite(*noise)) return parseError(path, "noise_sigma must be > 0");
   r.noise_sigma = *noise;
 
-  const JsonValue* st = obj.find("standardization");
-  if (!st || st->type != JsonValue::Type::kObject) return parseError(path, "standardization: missing or not an object");
+  const Json* st = findMember(obj, "standardization");
+  if (!st || !st->is_object()) return parseError(path, "standardization: missing or not an object");
   const std::string sp = path.empty() ? "standardization" : path + ".standardization";
   Result<Eigen::VectorXd> im = getVector(*st, "input_mean", sp, D);
   if (!im) return Error(im.status(), "model file: " + im.message());
@@ -189,23 +189,24 @@ Result<GpRecord> parseRecord(const JsonValue& obj, ModelType type, const std::st
   r.standardization.output_scale = *os;
   if (Check c = r.standardization.validate(); !c) return parseError(sp, c.message());
 
-  if (const JsonValue* names = obj.find("input_names")) {
-    if (names->type != JsonValue::Type::kArray || static_cast<Eigen::Index>(names->array.size()) != D)
+  if (const Json* names = findMember(obj, "input_names")) {
+    if (!names->is_array() || static_cast<Eigen::Index>(names->size()) != D)
       return parseError(path, "input_names: expected " + std::to_string(D) + " strings");
-    for (const JsonValue& n : names->array) {
-      if (n.type != JsonValue::Type::kString) return parseError(path, "input_names: expected strings");
+    for (const Json& n : *names) {
+      if (!n.is_string()) return parseError(path, "input_names: expected strings");
+      const std::string& name = n.get_ref<const std::string&>();
       for (const std::string& seen : r.info.input_names)
-        if (seen == n.string) return parseError(path, "input_names: '" + n.string + "' appears twice");
-      r.info.input_names.push_back(n.string);
+        if (seen == name) return parseError(path, "input_names: '" + name + "' appears twice");
+      r.info.input_names.push_back(name);
     }
   }
-  if (const JsonValue* name = obj.find("output_name")) {
-    if (name->type != JsonValue::Type::kString) return parseError(path, "output_name: expected a string");
-    r.info.output_name = name->string;
+  if (const Json* name = findMember(obj, "output_name")) {
+    if (!name->is_string()) return parseError(path, "output_name: expected a string");
+    r.info.output_name = name->get_ref<const std::string&>();
   }
-  if (const JsonValue* lml = obj.find("log_marginal_likelihood")) {
-    if (lml->type != JsonValue::Type::kNumber) return parseError(path, "log_marginal_likelihood: expected a number");
-    r.info.log_marginal_likelihood = lml->number;
+  if (const Json* lml = findMember(obj, "log_marginal_likelihood")) {
+    if (!lml->is_number()) return parseError(path, "log_marginal_likelihood: expected a number");
+    r.info.log_marginal_likelihood = lml->get<double>();
   }
 
   if (type == ModelType::kGaussianProcess) {
@@ -256,7 +257,7 @@ std::string recordToJson(const GpRecord& r) {
 }
 
 Result<GpRecord> recordFromJson(std::string_view text) {
-  Result<JsonValue> doc = parseJson(text);
+  Result<Json> doc = parseJson(text);
   if (!doc) return parseError("", doc.message());
   Result<ModelType> type = parseHeader(*doc);
   if (!type) return Error(type.status(), type.message());
@@ -284,7 +285,7 @@ std::string residualToJson(ResidualFrame frame, ResidualInputs inputs, const GpR
 
 namespace {
 // The residual model held by a parsed document.
-Check residualFromDocument(const JsonValue* doc, ResidualFrame* frame, ResidualInputs* inputs, GpRecord axes[3]) {
+Check residualFromDocument(const Json* doc, ResidualFrame* frame, ResidualInputs* inputs, GpRecord axes[3]) {
   Result<ModelType> type = parseHeader(*doc);
   if (!type) return Error(type.status(), type.message());
   if (*type != ModelType::kResidualModel)
@@ -307,11 +308,11 @@ Check residualFromDocument(const JsonValue* doc, ResidualFrame* frame, ResidualI
   } else {
     return parseError("", "residual_inputs must be 'velocity' or 'axis_velocity'");
   }
-  const JsonValue* ax = doc->find("axes");
-  if (!ax || ax->type != JsonValue::Type::kArray || ax->array.size() != 3)
+  const Json* ax = findMember(*doc, "axes");
+  if (!ax || !ax->is_array() || ax->size() != 3)
     return parseError("", "axes: expected an array of three sparse GPs");
   for (int i = 0; i < 3; ++i) {
-    Result<GpRecord> r = parseRecord(ax->array[static_cast<std::size_t>(i)], ModelType::kSparseGaussianProcess,
+    Result<GpRecord> r = parseRecord((*ax)[static_cast<std::size_t>(i)], ModelType::kSparseGaussianProcess,
                                      "axes[" + std::to_string(i) + "]");
     if (!r) return Error(r.status(), r.message());
     axes[i] = std::move(*r);
@@ -321,13 +322,13 @@ Check residualFromDocument(const JsonValue* doc, ResidualFrame* frame, ResidualI
 }  // namespace
 
 Check residualFromJson(std::string_view text, ResidualFrame* frame, ResidualInputs* inputs, GpRecord axes[3]) {
-  Result<JsonValue> doc = parseJson(text);
+  Result<Json> doc = parseJson(text);
   if (!doc) return parseError("", doc.message());
   return residualFromDocument(&*doc, frame, inputs, axes);
 }
 
 Result<ParsedModel> parseModelJson(std::string_view text) {
-  Result<JsonValue> doc = parseJson(text);
+  Result<Json> doc = parseJson(text);
   if (!doc) return parseError("", doc.message());
   Result<ModelType> type = parseHeader(*doc);
   if (!type) return Error(type.status(), type.message());
