@@ -62,6 +62,16 @@ if(KINOJGM_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
 endif()
+# The command-line convention of every executable (examples/kinojgm_cli.hpp, on
+# CLI11 from Debian's libcli11-dev, header-only): a build-time helper, not installed.
+if(KINOJGM_BUILD_EXAMPLES OR KINOJGM_BUILD_BENCHMARKS OR KINOJGM_BUILD_TESTS)
+  kinojgm_require(CLI11 libcli11-dev 2.1)
+  add_library(kinojgm_cli INTERFACE)
+  target_include_directories(kinojgm_cli INTERFACE "${PROJECT_SOURCE_DIR}/examples")
+  target_link_libraries(kinojgm_cli INTERFACE CLI11::CLI11)
+  target_compile_definitions(kinojgm_cli INTERFACE KINOJGM_VERSION="${PROJECT_VERSION}")
+endif()
+
 if(KINOJGM_BUILD_EXAMPLES)
   add_subdirectory(examples)
 endif()

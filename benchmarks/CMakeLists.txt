@@ -32,7 +32,9 @@ file(GLOB KINOJGM_TABLE_SOURCES CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/t
 foreach(src IN LISTS KINOJGM_TABLE_SOURCES)
   get_filename_component(name "${src}" NAME_WE)
   add_executable(${name} "${src}")
-  target_link_libraries(${name} PRIVATE kinojgm::kinojgm kinojgm_project_options)
+  # kinojgm_cli: the shared command line (examples/kinojgm_cli.hpp); nlohmann for --json.
+  target_link_libraries(${name} PRIVATE kinojgm::kinojgm kinojgm_cli nlohmann_json::nlohmann_json
+                                        kinojgm_project_options)
 endforeach()
 
 # voxel_map_bench measures VoxelMap against OctoMap's OcTree when Debian's

@@ -27,10 +27,13 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <fstream>
 #include <memory>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
+#include "kinojgm_cli.hpp"
 #include "route_scenarios.hpp"
 
 namespace {
@@ -48,72 +51,34 @@ struct Options {
   std::string json;
 };
 
-void usage() {
-  std::fprintf(stderr,
-               "usage: table1_route_search [--maps K] [--queries Q] [--seed S] [--budget-ms B]\n"
-               "                           [--max-expansions N] [--densities 499,249,149]\n"
-               "                           [--grid-weight W] [--json FILE]\n");
-}
-
-bool parseInt(const char* s, long long* out) {
-  char* end = nullptr;
-  const long long v = std::strtoll(s, &end, 10);
-  if (end == s || *end != '\0') return false;
-  *out = v;
-  return true;
-}
-
-bool parseDouble(const char* s, double* out) {
-  char* end = nullptr;
-  const double v = std::strtod(s, &end);
-  if (end == s || *end != '\0' || !std::isfinite(v)) return false;
-  *out = v;
-  return true;
-}
-
-bool parseArgs(int argc, char** argv, Options* o) {
-  for (int i = 1; i < argc; ++i) {
-    const bool has = i + 1 < argc;
-    long long v = 0;
-    double d = 0.0;
-    if (!std::strcmp(argv[i], "--maps") && has && parseInt(argv[i + 1], &v) && v > 0) {
-      o->maps = static_cast<int>(v);
-      ++i;
-    } else if (!std::strcmp(argv[i], "--queries") && has && parseInt(argv[i + 1], &v) && v > 0) {
-      o->queries = static_cast<int>(v);
-      ++i;
-    } else if (!std::strcmp(argv[i], "--seed") && has && parseInt(argv[i + 1], &v) && v >= 0) {
-      o->seed = static_cast<std::uint64_t>(v);
-      ++i;
-    } else if (!std::strcmp(argv[i], "--budget-ms") && has && parseDouble(argv[i + 1], &d) && d > 0) {
-      o->budget_ms = d;
-      o->budget_given = true;
-      ++i;
-    } else if (!std::strcmp(argv[i], "--max-expansions") && has && parseInt(argv[i + 1], &v) && v > 0) {
-      o->max_expansions = static_cast<std::size_t>(v);
-      ++i;
-    } else if (!std::strcmp(argv[i], "--grid-weight") && has && parseDouble(argv[i + 1], &d) && d >= 1.0) {
-      o->grid_weight = d;
-      ++i;
-    } else if (!std::strcmp(argv[i], "--json") && has) {
-      o->json = argv[++i];
-    } else if (!std::strcmp(argv[i], "--densities") && has) {
-      o->densities.clear();
-      std::string list = argv[++i];
-      std::size_t pos = 0;
-      while (pos <= list.size()) {
-        const std::size_t comma = std::min(list.find(',', pos), list.size());
-        const std::string item = list.substr(pos, comma - pos);
-        if (!parseInt(item.c_str(), &v) || v < 0 || v > 5000) return false;
-        o->densities.push_back(static_cast<int>(v));
-        pos = comma + 1;
-      }
-      if (o->densities.empty()) return false;
-    } else {
-      return false;
-    }
-  }
-  return true;
+// The command line (examples/kinojgm_cli.hpp); -1 to go on, else the exit status.
+int parseArgs(int argc, char** argv, Options* o) {
+  CLI::App app{"The paper's Table I: Kino-JSS against Kino-RS on known random forests (40 x 40 x 5 m), "
+               "side by side with the paper's figures. Tables to stdout, progress to stderr.",
+               "table1_route_search"};
+  cli::addVersion(app);
+  app.add_option("--maps", o->maps, "forests per density")->check(CLI::PositiveNumber)->capture_default_str();
+  app.add_option("--queries", o->queries, "start-goal queries per forest")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  app.add_option("--seed", o->seed, "seed of the forests and queries")->capture_default_str();
+  CLI::Option* budget = app.add_option("--budget-ms", o->budget_ms, "wall-clock budget per search [ms]")
+                            ->check(CLI::PositiveNumber)
+                            ->capture_default_str();
+  app.add_option("--max-expansions", o->max_expansions,
+                 "work bound per search (0: none); without --budget-ms it also removes the wall-clock budget")
+      ->capture_default_str();
+  app.add_option("--densities", o->densities, "obstacle counts, comma-separated")
+      ->delimiter(',')
+      ->check(CLI::Range(0, 5000))
+      ->default_str("499,249,149");
+  app.add_option("--grid-weight", o->grid_weight, "GridAstar heuristic weight (>= 1; 1: shortest geodesics)")
+      ->check(CLI::Range(1.0, 1e9))
+      ->capture_default_str();
+  app.add_option("--json", o->json, "also write every query's outcome to this JSON file");
+  const int code = cli::parse(app, argc, argv);
+  o->budget_given = budget->count() > 0;
+  return code;
 }
 
 struct Stat {
@@ -176,10 +141,7 @@ void progress(int density, int k, int maps, int q, int queries, int solvable, in
 
 int main(int argc, char** argv) {
   Options opt;
-  if (!parseArgs(argc, argv, &opt)) {
-    usage();
-    return 2;
-  }
+  if (const int code = parseArgs(argc, argv, &opt); code >= 0) return code;
   SearchParams sp;
   sp.time_budget = opt.budget_ms * 1e-3;
   sp.max_expansions = opt.max_expansions;
@@ -343,47 +305,52 @@ int main(int argc, char** argv) {
 
   // ------------------------------------------------------------------ JSON
   if (!opt.json.empty()) {
-    FILE* f = std::fopen(opt.json.c_str(), "w");
+    using nlohmann::ordered_json;
+    ordered_json doc;
+    doc["maps"] = opt.maps;
+    doc["queries_per_map"] = opt.queries;
+    doc["seed"] = opt.seed;
+    doc["budget_ms"] = 1e3 * sp.time_budget;
+    doc["max_expansions"] = opt.max_expansions;
+    doc["scenarios"] = ordered_json::array();
+    for (std::size_t c = 0; c < cells.size(); ++c) {
+      const Agg& a = agg[c];
+      ordered_json cell;
+      cell["obstacles"] = opt.densities[c / 2];
+      cell["planner"] = kPlanners[c % 2];
+      cell["queries"] = cells[c].queries;
+      cell["solvable"] = cells[c].solvable;
+      cell["success_rate"] = a.success_rate / 100.0;
+      cell["time_ms"] = {{"mean", a.time.mean}, {"std", a.time.stddev}, {"max", a.time.max}, {"median", a.time.median}};
+      cell["time_ms_success"] = {{"mean", a.time_ok.mean}};
+      cell["control_cost"] = {{"mean", a.cost.mean}, {"std", a.cost.stddev}, {"max", a.cost.max}};
+      cell["duration_s"] = {{"mean", a.duration.mean}};
+      cell["length_m"] = {{"mean", a.length.mean}};
+      cell["expanded"] = {{"mean", a.expanded.mean}, {"median", a.expanded.median}};
+      cell["us_per_expansion"] = {{"mean", a.us_per_exp.mean}, {"median", a.us_per_exp.median}};
+      ordered_json runs = ordered_json::array();
+      for (const Run& r : cells[c].runs) {
+        runs.push_back({{"map", r.map},
+                        {"query", r.query},
+                        {"status", std::string(toString(r.status))},
+                        {"success", r.success},
+                        {"time_ms", r.time_ms},
+                        {"expanded", r.expanded},
+                        {"us_per_expansion", r.usPerExpansion()},
+                        {"generated", r.generated},
+                        {"collision_checks", r.collision_checks},
+                        {"control_cost", r.cost},
+                        {"route_cost", r.route_cost}});
+      }
+      cell["runs"] = std::move(runs);
+      doc["scenarios"].push_back(std::move(cell));
+    }
+    std::ofstream f(opt.json);
+    f << doc.dump(1) << "\n";
     if (!f) {
       std::fprintf(stderr, "table1_route_search: cannot write %s\n", opt.json.c_str());
       return 1;
     }
-    std::fprintf(f,
-                 "{\n  \"maps\": %d, \"queries_per_map\": %d, \"seed\": %llu, \"budget_ms\": %.17g, "
-                 "\"max_expansions\": %zu,\n",
-                 opt.maps, opt.queries, static_cast<unsigned long long>(opt.seed), 1e3 * sp.time_budget,
-                 opt.max_expansions);
-    std::fprintf(f, "  \"scenarios\": [\n");
-    for (std::size_t c = 0; c < cells.size(); ++c) {
-      const Agg& a = agg[c];
-      std::fprintf(f,
-                   "    {\"obstacles\": %d, \"planner\": \"%s\", \"queries\": %d, \"solvable\": %d, "
-                   "\"success_rate\": %.17g,\n"
-                   "     \"time_ms\": {\"mean\": %.17g, \"std\": %.17g, \"max\": %.17g, \"median\": %.17g},\n"
-                   "     \"time_ms_success\": {\"mean\": %.17g},\n"
-                   "     \"control_cost\": {\"mean\": %.17g, \"std\": %.17g, \"max\": %.17g},\n"
-                   "     \"duration_s\": {\"mean\": %.17g}, \"length_m\": {\"mean\": %.17g}, "
-                   "\"expanded\": {\"mean\": %.17g, \"median\": %.17g},\n"
-                   "     \"us_per_expansion\": {\"mean\": %.17g, \"median\": %.17g},\n"
-                   "     \"runs\": [\n",
-                   opt.densities[c / 2], kPlanners[c % 2], cells[c].queries, cells[c].solvable, a.success_rate / 100.0,
-                   a.time.mean, a.time.stddev, a.time.max, a.time.median, a.time_ok.mean, a.cost.mean, a.cost.stddev,
-                   a.cost.max, a.duration.mean, a.length.mean, a.expanded.mean, a.expanded.median, a.us_per_exp.mean,
-                   a.us_per_exp.median);
-      const std::vector<Run>& runs = cells[c].runs;
-      for (std::size_t i = 0; i < runs.size(); ++i) {
-        const Run& r = runs[i];
-        std::fprintf(f,
-                     "       {\"map\": %d, \"query\": %d, \"status\": \"%s\", \"success\": %s, \"time_ms\": %.17g, "
-                     "\"expanded\": %zu, \"us_per_expansion\": %.17g, \"generated\": %zu, "
-                     "\"collision_checks\": %zu, \"control_cost\": %.17g, \"route_cost\": %.17g}%s\n",
-                     r.map, r.query, std::string(toString(r.status)).c_str(), r.success ? "true" : "false", r.time_ms, r.expanded,
-                     r.usPerExpansion(), r.generated, r.collision_checks, r.cost, r.route_cost, i + 1 < runs.size() ? "," : "");
-      }
-      std::fprintf(f, "     ]}%s\n", c + 1 < cells.size() ? "," : "");
-    }
-    std::fprintf(f, "  ]\n}\n");
-    std::fclose(f);
   }
   return 0;
 }

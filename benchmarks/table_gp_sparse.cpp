@@ -15,8 +15,6 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
-#include <cstdlib>
-#include <cstring>
 #include <string>
 #include <vector>
 
@@ -24,6 +22,7 @@
 #include "kinojgm/core/timing.hpp"
 #include "kinojgm/gp.hpp"
 #include "kinojgm/sim/plant.hpp"
+#include "kinojgm_cli.hpp"
 
 namespace {
 using namespace kinojgm;
@@ -60,14 +59,6 @@ Data simulate(int n, std::uint64_t seed) {
     d.y(k) = s.first.x();
   }
   return d;
-}
-
-bool parseInt(const char* s, long long* out) {
-  char* end = nullptr;
-  const long long v = std::strtoll(s, &end, 10);
-  if (end == s || *end != '\0') return false;
-  *out = v;
-  return true;
 }
 
 template <class Predictor>
@@ -115,23 +106,14 @@ struct ExactAdapter {
 
 int main(int argc, char** argv) {
   long long n_train = 2000, n_test = 1000, seed = 1;
-  for (int i = 1; i < argc; ++i) {
-    long long v = 0;
-    const bool has = i + 1 < argc && parseInt(argv[i + 1], &v) && v > 0;
-    if (!std::strcmp(argv[i], "--train") && has) {
-      n_train = v;
-      ++i;
-    } else if (!std::strcmp(argv[i], "--test") && has) {
-      n_test = v;
-      ++i;
-    } else if (!std::strcmp(argv[i], "--seed") && has) {
-      seed = v;
-      ++i;
-    } else {
-      std::fprintf(stderr, "usage: table_gp_sparse [--train N] [--test N] [--seed S]\n");
-      return 2;
-    }
-  }
+  CLI::App app{"How well each real-time GP approximation predicts the acceleration residual of sim/Plant, "
+               "against the exact GP on all the data.",
+               "table_gp_sparse"};
+  cli::addVersion(app);
+  app.add_option("--train", n_train, "training transitions")->check(CLI::Range(1LL, 1000000LL))->capture_default_str();
+  app.add_option("--test", n_test, "test transitions")->check(CLI::Range(1LL, 1000000LL))->capture_default_str();
+  app.add_option("--seed", seed, "seed of the simulated data")->check(CLI::NonNegativeNumber)->capture_default_str();
+  if (const int code = cli::parse(app, argc, argv); code >= 0) return code;
   const Data train = simulate(static_cast<int>(n_train), static_cast<std::uint64_t>(seed));
   const Data test = simulate(static_cast<int>(n_test), static_cast<std::uint64_t>(seed) + 1000);
 

@@ -4,7 +4,7 @@ file(GLOB KINOJGM_EXAMPLE_SOURCES CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}
 foreach(src IN LISTS KINOJGM_EXAMPLE_SOURCES)
   get_filename_component(name "${src}" NAME_WE)
   add_executable(${name} "${src}")
-  target_link_libraries(${name} PRIVATE kinojgm::kinojgm kinojgm_project_options)
+  target_link_libraries(${name} PRIVATE kinojgm::kinojgm kinojgm_cli kinojgm_project_options)
 endforeach()
 
 # The kinojgm-gp command-line tool (issue 5) is installed with the library.

@@ -1,45 +1,35 @@
-// forest_world: builds a random forest, prints its statistics and writes an SVG top
-// view.
+// forest_world: builds a random forest (the paper's Table I maps), prints its
+// statistics and writes an SVG top view.
 //
-//   forest_world [--obstacles N] [--seed S] [--out FILE.svg]
+//   forest_world [--obstacles N] [--seed S] [--out FILE.svg]   (--help for all options)
+//
+// Command line: examples/kinojgm_cli.hpp (exit 2 on a bad flag or value).
 #include <cstdio>
-#include <cstdlib>
-#include <cstring>
 #include <string>
 
 #include "kinojgm/io.hpp"
 #include "kinojgm/world.hpp"
-
-namespace {
-void usage() { std::fprintf(stderr, "usage: forest_world [--obstacles N] [--seed S] [--out FILE.svg]\n"); }
-
-bool parseInt(const char* s, long long* out) {
-  char* end = nullptr;
-  const long long v = std::strtoll(s, &end, 10);
-  if (end == s || *end != '\0') return false;
-  *out = v;
-  return true;
-}
-}  // namespace
+#include "kinojgm_cli.hpp"
 
 int main(int argc, char** argv) {
   kinojgm::ForestParams params;
   std::string out = "forest.svg";
-  for (int i = 1; i < argc; ++i) {
-    const bool has_value = i + 1 < argc;
-    long long v = 0;
-    if (!std::strcmp(argv[i], "--obstacles") && has_value && parseInt(argv[i + 1], &v) && v >= 0) {
-      params.num_obstacles = static_cast<int>(v);
-      ++i;
-    } else if (!std::strcmp(argv[i], "--seed") && has_value && parseInt(argv[i + 1], &v) && v >= 0) {
-      params.seed = static_cast<std::uint64_t>(v);
-      ++i;
-    } else if (!std::strcmp(argv[i], "--out") && has_value) {
-      out = argv[++i];
-    } else {
-      usage();
-      return 2;
-    }
+  CLI::App app{"Builds a random forest of vertical cylinders (the paper's Table I maps), prints its statistics "
+               "and writes an SVG top view.",
+               "forest_world"};
+  kinojgm::cli::addVersion(app);
+  app.add_option("--obstacles", params.num_obstacles, "number of trunks (Table I: 499, 249, 149)")
+      ->check(CLI::Range(0, 100000))
+      ->capture_default_str();
+  app.add_option("--seed", params.seed, "forest seed (same seed, same forest on every machine)")->capture_default_str();
+  kinojgm::cli::addVec3Option(app, "--size", &params.size, "extent x,y,z [m] (x, y centred on 0, z from 0)");
+  app.add_option("--radius-min", params.radius_min, "smallest trunk radius [m]")->capture_default_str();
+  app.add_option("--radius-max", params.radius_max, "largest trunk radius [m]")->capture_default_str();
+  app.add_option("--out", out, "SVG top view to write")->capture_default_str();
+  if (const int code = kinojgm::cli::parse(app, argc, argv); code >= 0) return code;
+  if (const kinojgm::Check valid = params.validate(); !valid) {
+    std::fprintf(stderr, "forest_world: %s\n", valid.message().c_str());
+    return kinojgm::cli::kUsageError;
   }
   const auto world = kinojgm::makeRandomForest(params);
   if (!world) {

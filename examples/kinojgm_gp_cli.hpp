@@ -27,7 +27,11 @@
 // few seconds prints the estimate and then a progress line every few seconds to
 // the error stream.
 //
-// Exit status: 0 success, 1 failure (I/O, bad data, numerical), 2 usage error.
+// The command line follows examples/kinojgm_cli.hpp (CLI11): `kinojgm-gp --help`,
+// `kinojgm-gp fit --help` list every option with its default; --version.
+//
+// Exit status: 0 success, 1 failure (I/O, bad data, numerical), 2 usage error (the
+// message names the flag or value).
 
 #include <cmath>
 #include <cstdint>
@@ -41,39 +45,12 @@
 
 #include "kinojgm/core/timing.hpp"
 #include "kinojgm/gp.hpp"
+#include "kinojgm_cli.hpp"
 
 namespace kinojgm {
 namespace cli {
 
-inline const char* gpToolUsage() {
-  return "usage:\n"
-         "  kinojgm-gp fit --data FILE.csv --out MODEL.json [--kernel rq|se] [--inducing M]\n"
-         "                 [--selection greedy_variance|kmeans++|distance_maximizing|random]\n"
-         "                 [--approximation fitc|dtc|subset_of_data] [--restarts R] [--seed S]\n"
-         "                 [--max-evaluations N] [--hyper-samples K] [--allow-duplicates]\n"
-         "                 [--fixed-hyper --sigma-f F --length-scale L[,L2,...] [--alpha A] --sigma-n S]\n"
-         "  kinojgm-gp predict --model MODEL.json --query FILE.csv --out OUT.csv [--with-noise]\n";
-}
-
 namespace detail {
-
-inline bool parseDouble(const std::string& s, double* out) {
-  if (s.empty()) return false;
-  char* end = nullptr;
-  const double v = std::strtod(s.c_str(), &end);
-  if (end != s.c_str() + s.size() || !std::isfinite(v)) return false;
-  *out = v;
-  return true;
-}
-
-inline bool parseInt(const std::string& s, long long* out) {
-  if (s.empty()) return false;
-  char* end = nullptr;
-  const long long v = std::strtoll(s.c_str(), &end, 10);
-  if (end != s.c_str() + s.size()) return false;
-  *out = v;
-  return true;
-}
 
 // The --out check of the library's writers (kinojgm::detail::writeTextFile), made
 // before any work: an existing path that is not a regular file is refused.
@@ -307,104 +284,10 @@ int runPredict(const PredictArgs& a, const kinojgm::detail::ParsedModel& m, cons
   return writePredictions(*sp, Q, a, out, err);
 }
 
-inline int fitCommand(const std::vector<std::string>& args, std::ostream& out, std::ostream& err) {
-  FitArgs a;
-  bool any_hyper = false;
-  for (std::size_t i = 1; i < args.size(); ++i) {
-    const std::string& k = args[i];
-    auto value = [&](std::string* v) {
-      if (i + 1 >= args.size()) return false;
-      *v = args[++i];
-      return true;
-    };
-    std::string v;
-    long long n = 0;
-    double x = 0.0;
-    if (k == "--data" && value(&a.data)) continue;
-    if (k == "--out" && value(&a.out)) continue;
-    if (k == "--allow-duplicates") {
-      a.allow_duplicates = true;
-      continue;
-    }
-    if (k == "--fixed-hyper") {
-      a.fixed = true;
-      continue;
-    }
-    if (k == "--kernel" && value(&v)) {
-      Result<KernelKind> kk = parseKernelKind(v);
-      if (!kk) {
-        err << "kinojgm-gp fit: " << kk.message() << "\n";
-        return 2;
-      }
-      a.kernel = *kk;
-      continue;
-    }
-    if (k == "--selection" && value(&v)) {
-      Result<InducingSelection> s = parseInducingSelection(v);
-      if (!s) {
-        err << "kinojgm-gp fit: " << s.message() << "\n";
-        return 2;
-      }
-      a.sparse.selection = *s;
-      continue;
-    }
-    if (k == "--approximation" && value(&v)) {
-      Result<SparseApproximation> s = parseSparseApproximation(v);
-      if (!s) {
-        err << "kinojgm-gp fit: " << s.message() << "\n";
-        return 2;
-      }
-      a.sparse.approximation = *s;
-      continue;
-    }
-    if ((k == "--inducing" || k == "--restarts" || k == "--seed" || k == "--max-evaluations" ||
-         k == "--hyper-samples") &&
-        value(&v)) {
-      const long long lo = (k == "--inducing" || k == "--restarts" || k == "--seed") ? 0 : 1;
-      const long long hi = k == "--inducing" ? SparseGaussianProcess<RationalQuadraticKernel>::kMaxInducing : 1000000000;
-      if (!parseInt(v, &n) || n < lo || n > hi) {
-        err << "kinojgm-gp fit: " << k << " needs an integer in [" << lo << ", " << hi << "], got '" << v << "'\n";
-        return 2;
-      }
-      if (k == "--inducing") a.inducing = static_cast<int>(n);
-      if (k == "--restarts") a.restarts = static_cast<int>(n);
-      if (k == "--seed") a.seed = static_cast<std::uint64_t>(n);
-      if (k == "--max-evaluations") a.max_evaluations = static_cast<int>(n);
-      if (k == "--hyper-samples") a.hyper_samples = static_cast<int>(n);
-      continue;
-    }
-    if ((k == "--sigma-f" || k == "--alpha" || k == "--sigma-n") && value(&v)) {
-      if (!parseDouble(v, &x) || !(x > 0.0)) {
-        err << "kinojgm-gp fit: " << k << " needs a positive number, got '" << v << "'\n";
-        return 2;
-      }
-      (k == "--sigma-f" ? a.sigma_f : k == "--alpha" ? a.alpha : a.sigma_n) = x;
-      any_hyper = true;
-      continue;
-    }
-    if (k == "--length-scale" && value(&v)) {
-      a.length_scales.clear();
-      std::size_t p = 0;
-      for (;;) {
-        const std::size_t c = v.find(',', p);
-        if (!parseDouble(v.substr(p, c == std::string::npos ? std::string::npos : c - p), &x) || !(x > 0.0)) {
-          err << "kinojgm-gp fit: --length-scale needs positive numbers separated by commas, got '" << v << "'\n";
-          return 2;
-        }
-        a.length_scales.push_back(x);
-        if (c == std::string::npos) break;
-        p = c + 1;
-      }
-      any_hyper = true;
-      continue;
-    }
-    err << "kinojgm-gp fit: unknown or incomplete option '" << k << "'\n" << gpToolUsage();
-    return 2;
-  }
-  if (a.data.empty() || a.out.empty()) {
-    err << "kinojgm-gp fit: --data and --out are required\n" << gpToolUsage();
-    return 2;
-  }
+// fit after the command line was parsed: the checks that span options, then the fit.
+inline int fitCommand(const FitArgs& a, std::ostream& out, std::ostream& err) {
+  const bool any_hyper = !std::isnan(a.sigma_f) || !std::isnan(a.alpha) || !std::isnan(a.sigma_n) ||
+                         !a.length_scales.empty();
   if (refuseOutput(a.out, "fit", err)) return 1;
   if (any_hyper && !a.fixed) {
     err << "kinojgm-gp fit: --sigma-f, --length-scale, --alpha and --sigma-n require --fixed-hyper\n";
@@ -436,28 +319,8 @@ inline int fitCommand(const std::vector<std::string>& args, std::ostream& out, s
                                                      : runFit<SquaredExponentialKernel>(a, *table, out, err);
 }
 
-inline int predictCommand(const std::vector<std::string>& args, std::ostream& out, std::ostream& err) {
-  PredictArgs a;
-  for (std::size_t i = 1; i < args.size(); ++i) {
-    const std::string& k = args[i];
-    const bool has = i + 1 < args.size();
-    if (k == "--model" && has) {
-      a.model = args[++i];
-    } else if (k == "--query" && has) {
-      a.query = args[++i];
-    } else if (k == "--out" && has) {
-      a.out = args[++i];
-    } else if (k == "--with-noise") {
-      a.with_noise = true;
-    } else {
-      err << "kinojgm-gp predict: unknown or incomplete option '" << k << "'\n" << gpToolUsage();
-      return 2;
-    }
-  }
-  if (a.model.empty() || a.query.empty() || a.out.empty()) {
-    err << "kinojgm-gp predict: --model, --query and --out are required\n" << gpToolUsage();
-    return 2;
-  }
+// predict after the command line was parsed.
+inline int predictCommand(const PredictArgs& a, std::ostream& out, std::ostream& err) {
   if (refuseOutput(a.out, "predict", err)) return 1;
   // The model file is read and parsed once.
   Result<std::string> text = kinojgm::detail::readTextFile(a.model);
@@ -520,17 +383,90 @@ inline int predictCommand(const std::vector<std::string>& args, std::ostream& ou
 
 }  // namespace detail
 
-/// Runs the tool on args (without the program name). Writes reports to `out` and
-/// errors to `err`; returns the exit status.
+/// Runs the tool on args (without the program name). Writes reports (and --help)
+/// to `out` and errors to `err`; returns the exit status.
 inline int runGpTool(const std::vector<std::string>& args, std::ostream& out, std::ostream& err) {
-  if (args.empty() || args[0] == "--help" || args[0] == "-h") {
-    (args.empty() ? err : out) << gpToolUsage();
-    return args.empty() ? 2 : 0;
+  CLI::App app{"Fits a Gaussian process to a CSV file and predicts with it (kinojgm model files, JSON).",
+               "kinojgm-gp"};
+  addVersion(app);
+  app.require_subcommand(1);
+  detail::FitArgs f;
+  std::string kernel = "rq", selection = "greedy_variance", approximation = "fitc";
+  CLI::App* fit = app.add_subcommand(
+      "fit",
+      "Fit a GP to a CSV file (header row, the input columns, then one output column) and save the model. By "
+      "default the data are standardised and the hyper-parameters maximise the log marginal likelihood; "
+      "--fixed-hyper uses the given ones on unstandardised data.");
+  fit->add_option("--data", f.data, "training CSV")->required();
+  fit->add_option("--out", f.out, "model file to write (JSON)")->required();
+  fit->add_option("--kernel", kernel, "rq (rational quadratic) or se (squared exponential)")->capture_default_str();
+  fit->add_option("--inducing", f.inducing, "inducing points of a sparse model (0: exact model)")
+      ->check(CLI::Range(0, SparseGaussianProcess<RationalQuadraticKernel>::kMaxInducing))
+      ->capture_default_str();
+  fit->add_option("--selection", selection, "inducing points: greedy_variance, kmeans++, distance_maximizing, random")
+      ->capture_default_str();
+  fit->add_option("--approximation", approximation, "sparse predictor: fitc, dtc, subset_of_data")
+      ->capture_default_str();
+  fit->add_option("--restarts", f.restarts, "seeded restarts of the hyper-parameter search")
+      ->check(CLI::Range(0, 1000000000))
+      ->capture_default_str();
+  fit->add_option("--seed", f.seed, "seed of the restarts, the subsets and the inducing points")->capture_default_str();
+  fit->add_option("--max-evaluations", f.max_evaluations, "likelihood evaluations per start")
+      ->check(CLI::Range(1, 1000000000))
+      ->capture_default_str();
+  fit->add_option("--hyper-samples", f.hyper_samples, "rows (a seeded random subset) the hyper-parameters are fitted on")
+      ->check(CLI::Range(1, 1000000000))
+      ->capture_default_str();
+  fit->add_flag("--allow-duplicates", f.allow_duplicates, "accept repeated input rows");
+  fit->add_flag("--fixed-hyper", f.fixed, "use --sigma-f, --length-scale, --alpha, --sigma-n as given (data units)");
+  fit->add_option("--sigma-f", f.sigma_f, "signal standard deviation (with --fixed-hyper)")->check(CLI::PositiveNumber);
+  fit->add_option("--length-scale", f.length_scales, "length scale L, or one per input L1,L2,... (with --fixed-hyper)")
+      ->delimiter(',')
+      ->check(CLI::PositiveNumber);
+  fit->add_option("--alpha", f.alpha, "rational-quadratic shape (with --fixed-hyper)")->check(CLI::PositiveNumber);
+  fit->add_option("--sigma-n", f.sigma_n, "noise standard deviation (with --fixed-hyper)")->check(CLI::PositiveNumber);
+
+  detail::PredictArgs p;
+  CLI::App* predict = app.add_subcommand(
+      "predict",
+      "Predict with a model file at the rows of a query CSV (its columns matched to the model's inputs by name, or "
+      "by position when the model has no names); writes the columns mean,variance.");
+  predict->add_option("--model", p.model, "model file (JSON)")->required();
+  predict->add_option("--query", p.query, "query CSV")->required();
+  predict->add_option("--out", p.out, "predictions CSV to write")->required();
+  predict->add_flag("--with-noise", p.with_noise, "add the noise variance sigma_n^2 to the latent variance");
+
+  if (args.empty()) {
+    err << app.help();
+    return kUsageError;
   }
-  if (args[0] == "fit") return detail::fitCommand(args, out, err);
-  if (args[0] == "predict") return detail::predictCommand(args, out, err);
-  err << "kinojgm-gp: unknown command '" << args[0] << "'\n" << gpToolUsage();
-  return 2;
+  if (args[0].empty() || (args[0][0] != '-' && args[0] != "fit" && args[0] != "predict")) {
+    err << "kinojgm-gp: unknown command '" << args[0] << "' (fit or predict)\nRun with --help for more information.\n";
+    return kUsageError;
+  }
+  if (const int code = parse(app, args, out, err); code >= 0) return code;
+  if (fit->parsed()) {
+    Result<KernelKind> kk = parseKernelKind(kernel);
+    if (!kk) {
+      err << "kinojgm-gp fit: --kernel: " << kk.message() << "\n";
+      return kUsageError;
+    }
+    f.kernel = *kk;
+    Result<InducingSelection> sel = parseInducingSelection(selection);
+    if (!sel) {
+      err << "kinojgm-gp fit: --selection: " << sel.message() << "\n";
+      return kUsageError;
+    }
+    f.sparse.selection = *sel;
+    Result<SparseApproximation> ap = parseSparseApproximation(approximation);
+    if (!ap) {
+      err << "kinojgm-gp fit: --approximation: " << ap.message() << "\n";
+      return kUsageError;
+    }
+    f.sparse.approximation = *ap;
+    return detail::fitCommand(f, out, err);
+  }
+  return detail::predictCommand(p, out, err);
 }
 
 }  // namespace cli

@@ -371,10 +371,12 @@ TEST(KinojgmGpTool, ReportsClearErrors) {
     EXPECT_EQ(r.code, code) << r.err;
     EXPECT_NE(r.err.find(what), std::string::npos) << r.err;
   };
-  expectError(tool({}), 2, "usage");
-  expectError(tool({"train"}), 2, "unknown command");
-  expectError(tool({"fit", "--data", csv}), 2, "--out are required");
-  expectError(tool({"fit", "--data", csv, "--out", model, "--kernel", "matern"}), 2, "unknown kernel");
+  expectError(tool({}), 2, "Usage");
+  expectError(tool({"train"}), 2, "unknown command 'train'");
+  expectError(tool({"fit", "--data", csv}), 2, "--out is required");
+  expectError(tool({"fit", "--data", csv, "--out", model, "--kernel", "matern"}), 2, "--kernel: unknown kernel");
+  expectError(tool({"fit", "--data", csv, "--out", model, "--restarts", "two"}), 2, "--restarts");
+  expectError(tool({"fit", "--data", csv, "--out", model, "--bogus"}), 2, "--bogus");
   expectError(tool({"fit", "--data", csv, "--out", model, "--inducing", "-3"}), 2, "--inducing");
   expectError(tool({"fit", "--data", csv, "--out", model, "--sigma-f", "1"}), 2, "require --fixed-hyper");
   expectError(tool({"fit", "--data", csv, "--out", model, "--fixed-hyper", "--sigma-f", "1"}), 2, "--fixed-hyper needs");
@@ -406,12 +408,19 @@ TEST(KinojgmGpTool, ReportsClearErrors) {
   expectError(tool({"predict", "--model", tempPath("nomodel.json"), "--query", q, "--out", tempPath("p.csv")}), 1,
               "cannot open");
   expectError(tool({"predict", "--model", csv, "--query", q, "--out", tempPath("p.csv")}), 1, "model file");
-  expectError(tool({"predict", "--model", model}), 2, "are required");
+  expectError(tool({"predict", "--model", model}), 2, "is required");
   // Positional columns when the names differ but the count matches.
   const std::string q2 = tempPath("q_positional.csv");
   writeFile(q2, "a,b\n1,2\n");
   EXPECT_EQ(tool({"predict", "--model", model, "--query", q2, "--out", tempPath("p2.csv")}).code, 0);
   EXPECT_EQ(tool({"--help"}).code, 0);
+  const ToolRun help = tool({"fit", "--help"});
+  EXPECT_EQ(help.code, 0);
+  EXPECT_NE(help.out.find("--restarts"), std::string::npos) << help.out;  // with its default
+  EXPECT_NE(help.out.find("=2"), std::string::npos) << help.out;
+  const ToolRun version = tool({"--version"});
+  EXPECT_EQ(version.code, 0);
+  EXPECT_NE(version.out.find("kinojgm-gp " KINOJGM_VERSION), std::string::npos) << version.out;
 }
 
 
