@@ -19,6 +19,8 @@ option(KINOJGM_BUILD_BENCHMARKS "Build the Google Benchmark programs and table r
 option(KINOJGM_SANITIZE "Build project targets with -fsanitize=address,undefined" OFF)
 option(KINOJGM_WERROR "Treat warnings as errors in project targets" ${KINOJGM_TOP_LEVEL})
 option(KINOJGM_FUZZ "Build the libFuzzer targets in fuzz/ (clang only; see scripts/fuzz)" OFF)
+# KINOJGM_PYTHON (the Python module, python/) is defined below: ON when Python 3
+# (interpreter and headers) and pybind11 are found.
 
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
@@ -80,4 +82,28 @@ if(KINOJGM_BUILD_BENCHMARKS)
 endif()
 if(KINOJGM_FUZZ)
   add_subdirectory(fuzz)
+endif()
+
+# ---------------------------------------------------------------------------
+# Python bindings (python/): on by default when Python 3 (Interpreter and
+# Development) and pybind11 (Debian python3-dev, pybind11-dev) are found.
+find_package(Python3 COMPONENTS Interpreter Development QUIET)
+if(Python3_FOUND)
+  find_package(pybind11 CONFIG QUIET)
+endif()
+if(Python3_FOUND AND pybind11_FOUND)
+  set(KINOJGM_PYTHON_DEFAULT ${KINOJGM_TOP_LEVEL})
+else()
+  set(KINOJGM_PYTHON_DEFAULT OFF)
+endif()
+option(KINOJGM_PYTHON "Build the kinojgm Python module (pybind11)" ${KINOJGM_PYTHON_DEFAULT})
+if(KINOJGM_PYTHON)
+  if(NOT (Python3_FOUND AND pybind11_FOUND))
+    message(FATAL_ERROR "kinojgm: KINOJGM_PYTHON needs Python 3 with its headers and pybind11; on Debian\n"
+                        "  apt-get install python3-dev pybind11-dev python3-numpy\nor run scripts/install-deps.")
+  endif()
+  add_subdirectory(python)
+elseif(NOT (Python3_FOUND AND pybind11_FOUND))
+  message(STATUS "kinojgm: Python bindings OFF (Python 3 headers or pybind11 not found; "
+                 "apt-get install python3-dev pybind11-dev python3-numpy)")
 endif()

@@ -1,0 +1,50 @@
+# The Python module `kinojgm` (pybind11): the extension kinojgm._kinojgm plus the
+# package python/kinojgm/. Built into <build>/python/kinojgm so that
+# PYTHONPATH=<build>/python imports it from the build tree (the tests do).
+# NO_EXTRAS: no link-time optimisation (the work is in libkinojgm, which is not LTO-built;
+# LTO of this one translation unit took minutes on two cores for no measured gain).
+pybind11_add_module(_kinojgm MODULE NO_EXTRAS "${CMAKE_CURRENT_SOURCE_DIR}/src/bindings.cpp")
+target_link_libraries(_kinojgm PRIVATE kinojgm::kinojgm kinojgm_project_options)
+target_compile_definitions(_kinojgm PRIVATE KINOJGM_VERSION="${PROJECT_VERSION}")
+set(KINOJGM_PYTHON_BUILD_DIR "${PROJECT_BINARY_DIR}/python")
+set_target_properties(_kinojgm PROPERTIES LIBRARY_OUTPUT_DIRECTORY "${KINOJGM_PYTHON_BUILD_DIR}/kinojgm")
+file(GLOB KINOJGM_PYTHON_SOURCES CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/kinojgm/*.py")
+foreach(py IN LISTS KINOJGM_PYTHON_SOURCES)
+  get_filename_component(name "${py}" NAME)
+  configure_file("${py}" "${KINOJGM_PYTHON_BUILD_DIR}/kinojgm/${name}" COPYONLY)
+endforeach()
+
+# Installed under KINOJGM_PYTHON_INSTALL_DIR, relative to the install prefix; the
+# default is Python3_SITEARCH relative to Python's own prefix (on Debian
+# lib/python3/dist-packages), so `cmake --install build --prefix /usr` puts it where
+# python3 looks. Another prefix needs PYTHONPATH=<prefix>/<that dir>.
+if(NOT DEFINED KINOJGM_PYTHON_INSTALL_DIR)
+  execute_process(COMMAND "${Python3_EXECUTABLE}" -c "import sys; print(sys.prefix)"
+                  OUTPUT_VARIABLE KINOJGM_PYTHON_PREFIX OUTPUT_STRIP_TRAILING_WHITESPACE)
+  file(RELATIVE_PATH KINOJGM_PYTHON_SITE_REL "${KINOJGM_PYTHON_PREFIX}" "${Python3_SITEARCH}")
+  set(KINOJGM_PYTHON_INSTALL_DIR "${KINOJGM_PYTHON_SITE_REL}" CACHE STRING
+      "Where the kinojgm Python package is installed, relative to CMAKE_INSTALL_PREFIX")
+endif()
+install(TARGETS _kinojgm LIBRARY DESTINATION "${KINOJGM_PYTHON_INSTALL_DIR}/kinojgm")
+install(FILES ${KINOJGM_PYTHON_SOURCES} DESTINATION "${KINOJGM_PYTHON_INSTALL_DIR}/kinojgm")
+
+if(KINOJGM_BUILD_TESTS)
+  # The C++ side of the Python tests and of the binding-overhead measurement: the
+  # same computations as python/tests/ on the same inputs, printed as JSON.
+  add_executable(kinojgm_py_reference "${CMAKE_CURRENT_SOURCE_DIR}/tests/reference.cpp")
+  target_link_libraries(kinojgm_py_reference PRIVATE kinojgm::kinojgm nlohmann_json::nlohmann_json
+                                                     kinojgm_project_options)
+  find_program(KINOJGM_PYTEST NAMES pytest-3 pytest)
+  execute_process(COMMAND "${Python3_EXECUTABLE}" -c "import pytest" RESULT_VARIABLE KINOJGM_NO_PYTEST
+                  OUTPUT_QUIET ERROR_QUIET)
+  if(KINOJGM_NO_PYTEST)
+    message(STATUS "kinojgm: pytest not found (apt-get install python3-pytest); the Python tests are not registered")
+  else()
+    add_test(NAME python_bindings
+             COMMAND "${Python3_EXECUTABLE}" -m pytest -q "${CMAKE_CURRENT_SOURCE_DIR}/tests"
+                     -p no:cacheprovider)
+    set_tests_properties(python_bindings PROPERTIES
+      TIMEOUT 900
+      ENVIRONMENT "PYTHONPATH=${KINOJGM_PYTHON_BUILD_DIR};KINOJGM_PY_REFERENCE=$<TARGET_FILE:kinojgm_py_reference>;MPLBACKEND=Agg;PYTHONDONTWRITEBYTECODE=1")
+  endif()
+endif()
