@@ -61,7 +61,7 @@ int parseArgs(int argc, char** argv, Options* o) {
   app.add_option("--queries", o->queries, "start-goal queries per forest")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
-  app.add_option("--seed", o->seed, "seed of the forests and queries")->capture_default_str();
+  cli::addSeedOption(app, "--seed", &o->seed, "seed of the forests and queries");
   CLI::Option* budget = app.add_option("--budget-ms", o->budget_ms, "wall-clock budget per search [ms]")
                             ->check(CLI::PositiveNumber)
                             ->capture_default_str();

@@ -21,7 +21,7 @@ int main(int argc, char** argv) {
   app.add_option("--obstacles", params.num_obstacles, "number of trunks (Table I: 499, 249, 149)")
       ->check(CLI::Range(0, 100000))
       ->capture_default_str();
-  app.add_option("--seed", params.seed, "forest seed (same seed, same forest on every machine)")->capture_default_str();
+  kinojgm::cli::addSeedOption(app, "--seed", &params.seed, "forest seed (same seed, same forest on every machine)");
   kinojgm::cli::addVec3Option(app, "--size", &params.size, "extent x,y,z [m] (x, y centred on 0, z from 0)");
   app.add_option("--radius-min", params.radius_min, "smallest trunk radius [m]")->capture_default_str();
   app.add_option("--radius-max", params.radius_max, "largest trunk radius [m]")->capture_default_str();

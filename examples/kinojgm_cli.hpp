@@ -27,12 +27,13 @@
 //
 //   CLI::App app{"what the program does", "forest_world"};
 //   kinojgm::cli::addVersion(app);
-//   app.add_option("--seed", seed, "forest seed")->capture_default_str();
+//   kinojgm::cli::addSeedOption(app, "--seed", &seed, "forest seed");
 //   kinojgm::cli::addVec3Option(app, "--wind", &wind, "nominal wind [m/s^2]");
 //   if (const int code = kinojgm::cli::parse(app, argc, argv); code >= 0) return code;
 
 #include <CLI/CLI.hpp>
 #include <algorithm>
+#include <cerrno>
 #include <cmath>
 #include <cstdint>
 #include <cstdlib>
@@ -84,6 +85,16 @@ inline std::string formatVec3(const Vec3& v) {
   return s.str();
 }
 
+/// Parses a seed: decimal digits only (no sign), at most 2^64 - 1. False otherwise.
+inline bool parseSeed(const std::string& s, std::uint64_t* out) {
+  if (s.empty() || s.size() > 20 || s.find_first_not_of("0123456789") != std::string::npos) return false;
+  errno = 0;
+  const unsigned long long v = std::strtoull(s.c_str(), nullptr, 10);
+  if (errno == ERANGE) return false;
+  *out = static_cast<std::uint64_t>(v);
+  return true;
+}
+
 /// An inclusive range of seeds, "A..B" or "A".
 struct SeedRange {
   std::uint64_t first{1};
@@ -93,11 +104,6 @@ struct SeedRange {
 
 /// Parses "A..B" (A <= B) or "A" into r. False otherwise.
 inline bool parseSeedRange(const std::string& s, SeedRange* r) {
-  auto parseSeed = [](const std::string& t, std::uint64_t* out) {
-    if (t.empty() || t.find_first_not_of("0123456789") != std::string::npos || t.size() > 19) return false;
-    *out = std::strtoull(t.c_str(), nullptr, 10);
-    return true;
-  };
   const std::size_t dots = s.find("..");
   SeedRange out;
   if (dots == std::string::npos) {
@@ -120,6 +126,19 @@ inline CLI::Option* addVec3Option(CLI::App& app, const std::string& name, Vec3* 
       },
       help);
   o->type_name("X,Y,Z")->default_str(formatVec3(*v));
+  return o;
+}
+
+/// Adds a seed option (an unsigned decimal; "-1" is refused, not wrapped around)
+/// that fills *seed; its current value is the default shown.
+inline CLI::Option* addSeedOption(CLI::App& app, const std::string& name, std::uint64_t* seed, const std::string& help) {
+  CLI::Option* o = app.add_option_function<std::string>(
+      name,
+      [seed, name](const std::string& s) {
+        if (!parseSeed(s, seed)) throw CLI::ValidationError(name, "'" + s + "' is not a seed (0 .. 2^64-1)");
+      },
+      help);
+  o->type_name("UINT")->default_str(std::to_string(*seed));
   return o;
 }
 

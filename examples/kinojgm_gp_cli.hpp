@@ -410,7 +410,7 @@ inline int runGpTool(const std::vector<std::string>& args, std::ostream& out, st
   fit->add_option("--restarts", f.restarts, "seeded restarts of the hyper-parameter search")
       ->check(CLI::Range(0, 1000000000))
       ->capture_default_str();
-  fit->add_option("--seed", f.seed, "seed of the restarts, the subsets and the inducing points")->capture_default_str();
+  addSeedOption(*fit, "--seed", &f.seed, "seed of the restarts, the subsets and the inducing points");
   fit->add_option("--max-evaluations", f.max_evaluations, "likelihood evaluations per start")
       ->check(CLI::Range(1, 1000000000))
       ->capture_default_str();

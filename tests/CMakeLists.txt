@@ -22,8 +22,9 @@ foreach(src IN LISTS KINOJGM_TEST_SOURCES)
   target_include_directories(${name} PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}")
   # Committed test data (tests/data/), e.g. model files written by earlier versions.
   target_compile_definitions(${name} PRIVATE KINOJGM_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data")
-  if(name STREQUAL "gp_io_test")
-    target_link_libraries(${name} PRIVATE kinojgm_cli)  # runs the kinojgm-gp tool in-process
+  if(name STREQUAL "gp_io_test" OR name STREQUAL "cli_test")
+    # The shared command line (examples/kinojgm_cli.hpp); gp_io_test runs kinojgm-gp in-process.
+    target_link_libraries(${name} PRIVATE kinojgm_cli)
   endif()
   if(name MATCHES "^mpc_" AND KINOJGM_IPOPT_FOUND)
     target_link_libraries(${name} PRIVATE PkgConfig::KINOJGM_IPOPT)

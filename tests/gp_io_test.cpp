@@ -377,6 +377,7 @@ TEST(KinojgmGpTool, ReportsClearErrors) {
   expectError(tool({"fit", "--data", csv, "--out", model, "--kernel", "matern"}), 2, "--kernel: unknown kernel");
   expectError(tool({"fit", "--data", csv, "--out", model, "--restarts", "two"}), 2, "--restarts");
   expectError(tool({"fit", "--data", csv, "--out", model, "--bogus"}), 2, "--bogus");
+  expectError(tool({"fit", "--data", csv, "--out", model, "--seed", "-1"}), 2, "--seed: '-1' is not a seed");
   expectError(tool({"fit", "--data", csv, "--out", model, "--inducing", "-3"}), 2, "--inducing");
   expectError(tool({"fit", "--data", csv, "--out", model, "--sigma-f", "1"}), 2, "require --fixed-hyper");
   expectError(tool({"fit", "--data", csv, "--out", model, "--fixed-hyper", "--sigma-f", "1"}), 2, "--fixed-hyper needs");
