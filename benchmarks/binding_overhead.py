@@ -9,9 +9,11 @@ control loop). The C++ side is kinojgm_py_reference --bench R; the rounds altern
 C++ and Python in one run so that both see the same machine load.
 
     PYTHONPATH=build/python python3 benchmarks/binding_overhead.py \\
-        --reference build/python/kinojgm_py_reference [--repeats 30] [--rounds 3]
+        --reference build/python/kinojgm_py_reference [--repeats 10] [--rounds 20]
 
-Prints medians (over all repetitions of all rounds) and the ratios Python / C++.
+Prints medians over all repetitions of all rounds (an MPC sample is the mean of 50
+steps) and the ratios Python / C++. Many short rounds, so that load changes on a
+shared machine hit both sides alike.
 """
 
 import argparse
@@ -30,8 +32,8 @@ import kinojgm  # noqa: E402
 parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
 parser.add_argument("--reference", default=os.path.join("build", "python", "kinojgm_py_reference"),
                     help="the C++ side (default build/python/kinojgm_py_reference)")
-parser.add_argument("--repeats", type=int, default=30, help="repetitions per round (default 30)")
-parser.add_argument("--rounds", type=int, default=3, help="alternating C++ / Python rounds (default 3)")
+parser.add_argument("--repeats", type=int, default=10, help="repetitions per round (default 10)")
+parser.add_argument("--rounds", type=int, default=20, help="alternating C++ / Python rounds (default 20)")
 args = parser.parse_args()
 
 world = scenario.world()
@@ -44,17 +46,19 @@ ref = scenario.hover_reference(mpc.horizon)
 x0 = scenario.mpc_start()
 zero = [0.0, 0.0, 0.0]
 
-cpp = {"search": [], "step": []}
-py = {"search": [], "step": [], "step_u0": []}
+cpp = {"search": [], "search_internal": [], "step": []}
+py = {"search": [], "search_internal": [], "step": [], "step_u0": []}
 for _ in range(args.rounds):
     out = json.loads(subprocess.run([args.reference, "--bench", str(args.repeats)], check=True,
                                     capture_output=True, text=True).stdout)["bench"]
-    cpp["search"].append(out["kino_jss_search_s"])
-    cpp["step"].append(out["mpc_step_s"])
+    cpp["search"] += out["kino_jss_search_samples_s"]
+    cpp["search_internal"] += out["kino_jss_internal_samples_s"]
+    cpp["step"] += out["mpc_step_samples_s"]
     for _ in range(args.repeats):
         t0 = time.perf_counter()
         r = jss.search(scenario.START, goal=scenario.GOAL, disturbance=scenario.WIND)
         py["search"].append(time.perf_counter() - t0)
+        py["search_internal"].append(r.stats["time_s"])
         assert r.ok and r.stats["expanded"] == first.stats["expanded"]
         for key, call in (("step", mpc.step), ("step_u0", mpc.step_u0)):
             mpc.reset()
@@ -64,14 +68,22 @@ for _ in range(args.rounds):
                 call(x0, zero)
             py[key].append((time.perf_counter() - t0) / 50)
 
-# The C++ figures are medians per round; their median is the run's figure.
 c_search, c_step = statistics.median(cpp["search"]), statistics.median(cpp["step"])
+# The search times itself (SearchStats.time_s): wall time of the call minus that is
+# the cost of the call itself, measured in the same process.
+c_call = statistics.median([w - i for w, i in zip(cpp["search"], cpp["search_internal"])])
+p_call = statistics.median([w - i for w, i in zip(py["search"], py["search_internal"])])
+c_int, p_int = statistics.median(cpp["search_internal"]), statistics.median(py["search_internal"])
 p_search, p_step, p_u0 = (statistics.median(py[k]) for k in ("search", "step", "step_u0"))
 print(f"load average at start of the report: {os.getloadavg()}")
 print("| call | C++ median | Python median | Python - C++ | ratio |")
 print("| --- | --- | --- | --- | --- |")
 print(f"| KinoJss search ({first.stats['expanded']} expansions) | {1e3 * c_search:.3f} ms | {1e3 * p_search:.3f} ms "
       f"| {1e6 * (p_search - c_search):+.1f} us | {p_search / c_search:.3f} |")
+print(f"| KinoJss search, its own timer (SearchStats.time_s) | {1e3 * c_int:.3f} ms | {1e3 * p_int:.3f} ms "
+      f"| {1e6 * (p_int - c_int):+.1f} us | {p_int / c_int:.3f} |")
+print(f"| KinoJss search, call minus its own timer | {1e6 * c_call:.1f} us | {1e6 * p_call:.1f} us "
+      f"| {1e6 * (p_call - c_call):+.1f} us | |")
 print(f"| Mpc.step (N = {mpc.horizon}, dict of arrays) | {1e6 * c_step:.1f} us | {1e6 * p_step:.1f} us "
       f"| {1e6 * (p_step - c_step):+.1f} us | {p_step / c_step:.3f} |")
 print(f"| Mpc.step_u0 (N = {mpc.horizon}, u0 only) | {1e6 * c_step:.1f} us | {1e6 * p_u0:.1f} us "

@@ -2,9 +2,16 @@
 # package python/kinojgm/. Built into <build>/python/kinojgm so that
 # PYTHONPATH=<build>/python imports it from the build tree (the tests do).
 # NO_EXTRAS: no link-time optimisation (the work is in libkinojgm, which is not LTO-built;
-# LTO of this one translation unit took minutes on two cores for no measured gain).
-pybind11_add_module(_kinojgm MODULE NO_EXTRAS "${CMAKE_CURRENT_SOURCE_DIR}/src/bindings.cpp")
+# LTO of the bindings took minutes on two cores).
+file(GLOB KINOJGM_PYTHON_BINDINGS CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp")
+pybind11_add_module(_kinojgm MODULE NO_EXTRAS ${KINOJGM_PYTHON_BINDINGS})
 target_link_libraries(_kinojgm PRIVATE kinojgm::kinojgm kinojgm_project_options)
+# The static libkinojgm's symbols stay inside the module: hidden, so that the linker
+# binds its calls directly instead of through the PLT (semantic interposition), which
+# cost the search about 5 % against the same search in an executable.
+if(CMAKE_SYSTEM_NAME STREQUAL "Linux")
+  target_link_options(_kinojgm PRIVATE "LINKER:--exclude-libs,ALL")
+endif()
 target_compile_definitions(_kinojgm PRIVATE KINOJGM_VERSION="${PROJECT_VERSION}")
 set(KINOJGM_PYTHON_BUILD_DIR "${PROJECT_BINARY_DIR}/python")
 set_target_properties(_kinojgm PROPERTIES LIBRARY_OUTPUT_DIRECTORY "${KINOJGM_PYTHON_BUILD_DIR}/kinojgm")

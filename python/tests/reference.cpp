@@ -154,19 +154,25 @@ int main(int argc, char** argv) {
 
   if (bench > 0) {
     using Clock = std::chrono::steady_clock;
-    std::vector<double> search_s, step_s;
+    std::vector<double> search_s, search_internal_s, step_s;
     for (int r = 0; r < bench; ++r) {
       const auto t0 = Clock::now();
       const SearchResult res = jss.search(start, kGoal, kWind);
       search_s.push_back(std::chrono::duration<double>(Clock::now() - t0).count());
       if (!res.ok()) return 1;
+      search_internal_s.push_back(res.stats.time_s);
       mpc.reset();
       mpc.setReference(hoverReference(mpc.horizon()));
       const auto t1 = Clock::now();
       for (int k = 0; k < 50; ++k) mpc.step(mpcStart(), Vec3::Zero());
       step_s.push_back(std::chrono::duration<double>(Clock::now() - t1).count() / 50.0);
     }
-    out["bench"] = {{"repeats", bench}, {"kino_jss_search_s", medianOf(search_s)}, {"mpc_step_s", medianOf(step_s)}};
+    out["bench"] = {{"repeats", bench},
+                    {"kino_jss_search_s", medianOf(search_s)},
+                    {"mpc_step_s", medianOf(step_s)},
+                    {"kino_jss_search_samples_s", search_s},
+                    {"kino_jss_internal_samples_s", search_internal_s},
+                    {"mpc_step_samples_s", step_s}};
   }
   std::cout << out.dump(1) << "\n";
   return 0;
