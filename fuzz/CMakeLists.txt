@@ -4,8 +4,7 @@
 # sources instrumented for coverage (-fsanitize=fuzzer-no-link) under ASan and UBSan,
 # so the rest of kinojgm is not rebuilt.
 #
-# Targets: gp_model_file (the model-file loaders: src/gp/json.cpp over nlohmann-json,
-# model_file.cpp)
+# Targets: gp_model_file (the model-file loaders, src/gp/json.cpp, model_file.cpp)
 # and csv (src/gp/csv_table.cpp). The YAML configuration target comes with the
 # Pipeline: add fuzz/config_fuzzer.cpp and a seed corpus under fuzz/corpus/config/,
 # and list the sources it needs in KINOJGM_FUZZ_SOURCES below.
