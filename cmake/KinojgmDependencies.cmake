@@ -16,8 +16,6 @@ kinojgm_require(Eigen3 libeigen3-dev 3.4 NO_MODULE)
 kinojgm_require(ccd libccd-dev)
 kinojgm_require(fcl libfcl-dev 0.7)
 kinojgm_require(NLopt libnlopt-cxx-dev 2.7)
-# FLIGHT.json (src/io/flight_json.cpp); header-only and never exported.
-kinojgm_require(nlohmann_json nlohmann-json3-dev 3.10)
 # Debian ships two NLoptConfig.cmake files (nlopt/ and nlopt_cxx/); whichever is
 # found, the C++ API is the header nlopt.hpp from libnlopt-cxx-dev over the C library.
 if(TARGET NLopt::nlopt_cxx)
@@ -30,3 +28,9 @@ if(NOT KINOJGM_NLOPT_HPP_DIR)
   message(FATAL_ERROR "kinojgm: the NLopt C++ header nlopt.hpp was not found. On Debian install it with\n"
                       "  apt-get install libnlopt-cxx-dev\nor run scripts/install-deps.")
 endif()
+
+# nlohmann-json reads and writes the GP model files (src/gp/json.cpp) and FLIGHT.json
+# (src/io/flight_json.cpp). It is
+# header-only and private to the compiled part: no installed header includes it,
+# so consumers of kinojgm::kinojgm do not need it.
+kinojgm_require(nlohmann_json nlohmann-json3-dev 3.10)

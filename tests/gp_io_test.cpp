@@ -232,10 +232,13 @@ TEST(ModelFile, SemanticErrorsAreNamed) {
   expectError(replace("\"type\": \"sparse_gaussian_process\"", "\"type\": \"gaussian_process\""), "jitter");
   expectError("", "line 1");
   expectError("[1, 2]", "not a JSON object");
-  expectError("{\"format\": \"kinojgm-gp\"} trailing", "after the JSON value");
+  // Syntax errors name the line and column of the offending text.
+  expectError("{\"format\": \"kinojgm-gp\"} trailing", "line 1, column 28");
+  expectError("{\"format\": \"kinojgm-gp\"} trailing", "expected end of input");
   expectError(std::string(100, '[') + std::string(100, ']'), "deeper than 64");
   expectError("{\"a\": 1e999}", "out of range");
-  expectError("{\"a\": NaN}", "unexpected character");
+  expectError("{\"a\": NaN}", "line 1, column 7: syntax error");
+  expectError("{\"a\":\n [1, 2,\n  ", "line 3, column 3");
   EXPECT_EQ(loadSparseGaussianProcess<RationalQuadraticKernel>(tempPath("does_not_exist.json")).status(),
             Status::kIoError);
   EXPECT_EQ(saveModel("/nonexistent-dir/model.json", RqGp(RationalQuadraticKernel(1))).status(),
@@ -368,10 +371,13 @@ TEST(KinojgmGpTool, ReportsClearErrors) {
     EXPECT_EQ(r.code, code) << r.err;
     EXPECT_NE(r.err.find(what), std::string::npos) << r.err;
   };
-  expectError(tool({}), 2, "usage");
-  expectError(tool({"train"}), 2, "unknown command");
-  expectError(tool({"fit", "--data", csv}), 2, "--out are required");
-  expectError(tool({"fit", "--data", csv, "--out", model, "--kernel", "matern"}), 2, "unknown kernel");
+  expectError(tool({}), 2, "Usage");
+  expectError(tool({"train"}), 2, "unknown command 'train'");
+  expectError(tool({"fit", "--data", csv}), 2, "--out is required");
+  expectError(tool({"fit", "--data", csv, "--out", model, "--kernel", "matern"}), 2, "--kernel: unknown kernel");
+  expectError(tool({"fit", "--data", csv, "--out", model, "--restarts", "two"}), 2, "--restarts");
+  expectError(tool({"fit", "--data", csv, "--out", model, "--bogus"}), 2, "--bogus");
+  expectError(tool({"fit", "--data", csv, "--out", model, "--seed", "-1"}), 2, "--seed: '-1' is not a seed");
   expectError(tool({"fit", "--data", csv, "--out", model, "--inducing", "-3"}), 2, "--inducing");
   expectError(tool({"fit", "--data", csv, "--out", model, "--sigma-f", "1"}), 2, "require --fixed-hyper");
   expectError(tool({"fit", "--data", csv, "--out", model, "--fixed-hyper", "--sigma-f", "1"}), 2, "--fixed-hyper needs");
@@ -403,12 +409,19 @@ TEST(KinojgmGpTool, ReportsClearErrors) {
   expectError(tool({"predict", "--model", tempPath("nomodel.json"), "--query", q, "--out", tempPath("p.csv")}), 1,
               "cannot open");
   expectError(tool({"predict", "--model", csv, "--query", q, "--out", tempPath("p.csv")}), 1, "model file");
-  expectError(tool({"predict", "--model", model}), 2, "are required");
+  expectError(tool({"predict", "--model", model}), 2, "is required");
   // Positional columns when the names differ but the count matches.
   const std::string q2 = tempPath("q_positional.csv");
   writeFile(q2, "a,b\n1,2\n");
   EXPECT_EQ(tool({"predict", "--model", model, "--query", q2, "--out", tempPath("p2.csv")}).code, 0);
   EXPECT_EQ(tool({"--help"}).code, 0);
+  const ToolRun help = tool({"fit", "--help"});
+  EXPECT_EQ(help.code, 0);
+  EXPECT_NE(help.out.find("--restarts"), std::string::npos) << help.out;  // with its default
+  EXPECT_NE(help.out.find("=2"), std::string::npos) << help.out;
+  const ToolRun version = tool({"--version"});
+  EXPECT_EQ(version.code, 0);
+  EXPECT_NE(version.out.find("kinojgm-gp " KINOJGM_VERSION), std::string::npos) << version.out;
 }
 
 
@@ -617,6 +630,67 @@ TEST(CsvTable, NamesThatNeedQuotesReadBackUnchanged) {
   ASSERT_TRUE(again) << again.message();
   EXPECT_EQ(again->columns, t->columns);
   EXPECT_EQ(again->values, t->values);
+}
+
+// ---------------------------------------------------------------------------
+// Issue 17: files written by the hand-written JSON writer (tests/data/gp_model_v1,
+// committed before the reader moved to nlohmann-json) still load identically.
+
+std::string dataPath(const std::string& name) { return std::string(KINOJGM_TEST_DATA_DIR) + "/gp_model_v1/" + name; }
+
+std::string readFile(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  std::stringstream s;
+  s << f.rdbuf();
+  return s.str();
+}
+
+TEST(ModelFile, NamesThatAreNotUtf8AreWrittenAsReplacementCharacters) {
+  const Data d = data(10, 1, 3);
+  RqGp gp(RationalQuadraticKernel(1));
+  ASSERT_TRUE(gp.fit(d.X, d.y));
+  ModelInfo info;
+  info.input_names = {"v\xff"};
+  const Result<std::string> text = toJson(gp, info);
+  ASSERT_TRUE(text) << text.message();
+  ModelInfo read;
+  ASSERT_TRUE(gaussianProcessFromJson<RationalQuadraticKernel>(*text, &read));
+  EXPECT_EQ(read.input_names, std::vector<std::string>{"v\xEF\xBF\xBD"});
+}
+
+TEST(ModelFile, FilesWrittenBeforeNlohmannLoadIdentically) {
+  ModelInfo info;
+  const auto exact = loadGaussianProcess<RationalQuadraticKernel>(dataPath("exact_rq.json"), &info);
+  ASSERT_TRUE(exact) << exact.message();
+  EXPECT_EQ(info.input_names, (std::vector<std::string>{"vx", "v \"y\""}));
+  EXPECT_EQ(info.output_name, "ax");
+  const auto sparse = loadSparseGaussianProcess<SquaredExponentialKernel>(dataPath("sparse_se.json"));
+  ASSERT_TRUE(sparse) << sparse.message();
+  const Result<CsvTable> pred = readCsv(dataPath("predictions.csv"));
+  ASSERT_TRUE(pred) << pred.message();
+  // Columns: sparse (0 for exact_rq.json, 1 for sparse_se.json), x0, x1, mean, variance.
+  ASSERT_EQ(pred->values.rows(), 12);
+  for (Eigen::Index i = 0; i < pred->values.rows(); ++i) {
+    const VectorXd z = pred->values.row(i).segment(1, 2).transpose();
+    const bool is_exact = pred->values(i, 0) == 0.0;
+    EXPECT_EQ(is_exact ? exact->mean(z) : sparse->mean(z), pred->values(i, 3)) << "row " << i;
+    EXPECT_EQ(is_exact ? exact->variance(z) : sparse->variance(z), pred->values(i, 4)) << "row " << i;
+  }
+  const Result<ResidualModel> residual = loadResidualModel(dataPath("residual.json"));
+  ASSERT_TRUE(residual) << residual.message();
+  const Result<CsvTable> rp = readCsv(dataPath("residual_predictions.csv"));
+  ASSERT_TRUE(rp) << rp.message();
+  ASSERT_EQ(rp->values.rows(), 4);
+  for (Eigen::Index i = 0; i < rp->values.rows(); ++i) {
+    QuadrotorModel<double>::State x = QuadrotorModel<double>::hoverState();
+    x.segment<3>(StateIndex::kV) = rp->values.row(i).head<3>().transpose();
+    EXPECT_EQ(residual->mean(x), Vec3(rp->values.row(i).segment<3>(3).transpose())) << "row " << i;
+    EXPECT_EQ(residual->variance(x), Vec3(rp->values.row(i).segment<3>(6).transpose())) << "row " << i;
+  }
+  // Saving what was loaded gives the same bytes: the layout is unchanged.
+  EXPECT_EQ(toJson(*exact, info).value(), readFile(dataPath("exact_rq.json")));
+  EXPECT_EQ(toJson(*sparse).value(), readFile(dataPath("sparse_se.json")));
+  EXPECT_EQ(toJson(*residual).value(), readFile(dataPath("residual.json")));
 }
 
 }  // namespace
