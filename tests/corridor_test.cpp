@@ -11,6 +11,7 @@
 #include <cstdio>
 #include <limits>
 #include <stdexcept>
+#include <string>
 #include <vector>
 
 #include "kinojgm/core/random.hpp"
@@ -319,11 +320,29 @@ TEST(VoxelMapForEachVoxel, VisitsEveryWindowVoxelOfTheRangeOnceWithItsState) {
 }
 
 // ---------------------------------------------------------------------------
+// The decomposer, with each method: every contract test below runs for Liu et al.
+// 2017 and for FIRI.
+
+class Decomposer : public ::testing::TestWithParam<CorridorMethod> {
+ protected:
+  static CorridorOptions methodOptions() {
+    CorridorOptions o;
+    o.method = GetParam();
+    return o;
+  }
+};
+
+INSTANTIATE_TEST_SUITE_P(Methods, Decomposer, ::testing::Values(CorridorMethod::kLiu, CorridorMethod::kFiri),
+                         [](const ::testing::TestParamInfo<CorridorMethod>& info) {
+                           return std::string(toString(info.param));
+                         });
+
+// ---------------------------------------------------------------------------
 // The decomposer: the local box (DecompUtil's issue #3 built its -y face wrongly)
 
-TEST(CorridorDecomposer, EmptyMapGivesTheLocalBoxWithEveryFaceWhereItShouldBe) {
+TEST_P(Decomposer, EmptyMapGivesTheLocalBoxWithEveryFaceWhereItShouldBe) {
   const VoxelMap map = freeMap();
-  CorridorOptions opt;
+  CorridorOptions opt = methodOptions();
   opt.box_half_size = Vec3(0.7, 0.9, 0.5);
   CorridorDecomposer<VoxelMap> dec(opt);
   // Segments along +x, -y, +z and a diagonal one, away from the window's faces.
@@ -358,13 +377,13 @@ TEST(CorridorDecomposer, EmptyMapGivesTheLocalBoxWithEveryFaceWhereItShouldBe) {
   }
 }
 
-TEST(CorridorDecomposer, ObstaclesBeyondEachBoxFaceWithinTheMarginAreSeparated) {
+TEST_P(Decomposer, ObstaclesBeyondEachBoxFaceWithinTheMarginAreSeparated) {
   // One occupied voxel just outside each face of the local box: its cube is closer
   // than the margin to the box, so it must still be kept margin away.
   for (int j = 0; j < 3; ++j)
     for (const int sgn : {1, -1}) {
       VoxelMap map = freeMap();
-      CorridorOptions opt;
+      CorridorOptions opt = methodOptions();
       opt.box_half_size = Vec3(0.8, 0.8, 0.8);
       const Vec3 p0(-0.25, 0.05, 2.05), p1(0.25, 0.05, 2.05);
       const Vec3 lo = p0.cwiseMin(p1) - opt.box_half_size, hi = p0.cwiseMax(p1) + opt.box_half_size;
@@ -386,7 +405,7 @@ TEST(CorridorDecomposer, ObstaclesBeyondEachBoxFaceWithinTheMarginAreSeparated) 
 // ---------------------------------------------------------------------------
 // Property tests: random clutter and random forests
 
-TEST(CorridorDecomposer, RandomClutterPolytopesKeepTheMarginFromEveryOccupiedVoxelCube) {
+TEST_P(Decomposer, RandomClutterPolytopesKeepTheMarginFromEveryOccupiedVoxelCube) {
   for (const std::uint64_t seed : {1u, 2u, 3u}) {
     VoxelMap map = freeMap();
     Rng rng(seed);
@@ -413,7 +432,7 @@ TEST(CorridorDecomposer, RandomClutterPolytopesKeepTheMarginFromEveryOccupiedVox
       ASSERT_TRUE(map.setState(idx, CellState::kOccupied));
       ++placed;
     }
-    CorridorOptions opt;
+    CorridorOptions opt = methodOptions();
     CorridorDecomposer<VoxelMap> dec(opt);
     Corridor c;
     ASSERT_EQ(dec.decompose(path, map, &c), Status::kOk) << dec.message();
@@ -430,9 +449,9 @@ TEST(CorridorDecomposer, RandomClutterPolytopesKeepTheMarginFromEveryOccupiedVox
       arc += len;
     }
     EXPECT_NEAR(c.t_end.back(), arc, 1e-9);
-    std::printf("[ info ] clutter seed %d: %d voxels, %zu polytopes, faces <= %d, min clearance %.3f m over %zu "
+    std::printf("[ info ] %s clutter seed %d: %d voxels, %zu polytopes, faces <= %d, min clearance %.3f m over %zu "
                 "probes, min overlap radius %.3f m\n",
-                static_cast<int>(seed), placed, c.size(), rep.max_faces, rep.min_clearance, rep.probes,
+                std::string(toString(GetParam())).c_str(), static_cast<int>(seed), placed, c.size(), rep.max_faces, rep.min_clearance, rep.probes,
                 rep.min_overlap_radius);
   }
 }
@@ -472,9 +491,9 @@ VoxelMapParams forestMapParams() {
   return p;
 }
 
-TEST(CorridorDecomposer, ForestRoutesAreCoveredByOverlappingPolytopesClearOfEveryVoxel) {
+TEST_P(Decomposer, ForestRoutesAreCoveredByOverlappingPolytopesClearOfEveryVoxel) {
   VoxelMap map(forestMapParams());
-  const CorridorOptions opt;
+  const CorridorOptions opt = methodOptions();
   CorridorDecomposer<VoxelMap> dec(opt);
   int cases = 0;
   for (const int density : {499, 249, 149})
@@ -486,9 +505,9 @@ TEST(CorridorDecomposer, ForestRoutesAreCoveredByOverlappingPolytopesClearOfEver
       expectRouteInside(c, fc.route);
       const ContractReport rep = checkContract(c, map, opt, &fc.world, 0.08, seed);
       ++cases;
-      std::printf("[ info ] forest %d seed %d: %.1f m route, %zu polytopes, faces <= %d, min clearance %.3f m "
+      std::printf("[ info ] %s forest %d seed %d: %.1f m route, %zu polytopes, faces <= %d, min clearance %.3f m "
                   "(%zu probes), min overlap radius %.3f m, %.0f us\n",
-                  density, static_cast<int>(seed), fc.route.length(), c.size(), rep.max_faces, rep.min_clearance,
+                  std::string(toString(GetParam())).c_str(), density, static_cast<int>(seed), fc.route.length(), c.size(), rep.max_faces, rep.min_clearance,
                   rep.probes, rep.min_overlap_radius, 1e6 * dec.stats().time_s);
     }
   EXPECT_GE(cases, 6);
@@ -497,10 +516,10 @@ TEST(CorridorDecomposer, ForestRoutesAreCoveredByOverlappingPolytopesClearOfEver
 // ---------------------------------------------------------------------------
 // Degenerate inputs
 
-TEST(CorridorDecomposer, ASegmentTouchingAnObstacleIsInfeasibleWithItsIndex) {
+TEST_P(Decomposer, ASegmentTouchingAnObstacleIsInfeasibleWithItsIndex) {
   VoxelMap map = freeMap();
   ASSERT_TRUE(map.setState(map.toIndex(Vec3(1.05, 0.25, 2.05)), CellState::kOccupied));
-  CorridorDecomposer<VoxelMap> dec{CorridorOptions{}};
+  CorridorDecomposer<VoxelMap> dec{methodOptions()};
   Corridor c;
   // Passes 0.15 m from the voxel's cube: less than the 0.25 m margin.
   const std::vector<Vec3> path = {Vec3(-1, 0.05, 2.05), Vec3(0, 0.05, 2.05), Vec3(1, 0.05, 2.05), Vec3(2, 0.05, 2.05)};
@@ -514,17 +533,17 @@ TEST(CorridorDecomposer, ASegmentTouchingAnObstacleIsInfeasibleWithItsIndex) {
   const std::vector<Vec3> inside = {Vec3(1.05, 0.25, 2.05), Vec3(2, 0.25, 2.05)};
   EXPECT_EQ(dec.decompose(inside, map, &c), Status::kStartInCollision) << dec.message();
   // With a zero margin and no overlap ball, 0.15 m is enough.
-  CorridorOptions loose;
+  CorridorOptions loose = methodOptions();
   loose.margin = 0.0;
   CorridorDecomposer<VoxelMap> dec0(loose);
   EXPECT_EQ(dec0.decompose(path, map, &c), Status::kOk) << dec0.message();
   checkContract(c, map, loose, nullptr, 0.03, 5);
 }
 
-TEST(CorridorDecomposer, WithoutMarginOrOverlapBallASegmentOnACubeFaceIsInfeasibleAndOneBesideItIsNot) {
+TEST_P(Decomposer, WithoutMarginOrOverlapBallASegmentOnACubeFaceIsInfeasibleAndOneBesideItIsNot) {
   VoxelMap map = freeMap();
   ASSERT_TRUE(map.setState(map.toIndex(Vec3(0.05, 0.15, 2.05)), CellState::kOccupied));  // y in [0.1, 0.2]
-  CorridorOptions opt;
+  CorridorOptions opt = methodOptions();
   opt.margin = 0.0;
   opt.overlap_radius = 0.0;
   CorridorDecomposer<VoxelMap> dec(opt);
@@ -541,10 +560,10 @@ TEST(CorridorDecomposer, WithoutMarginOrOverlapBallASegmentOnACubeFaceIsInfeasib
   checkContract(c, map, opt, nullptr, 0.03, 9);
 }
 
-TEST(CorridorDecomposer, DuplicateAndCollinearPointsGiveTheSameCorridorAsTheirEnds) {
+TEST_P(Decomposer, DuplicateAndCollinearPointsGiveTheSameCorridorAsTheirEnds) {
   VoxelMap map = freeMap();
   ASSERT_TRUE(map.setState(map.toIndex(Vec3(0.05, 0.75, 2.05)), CellState::kOccupied));
-  CorridorDecomposer<VoxelMap> dec{CorridorOptions{}};
+  CorridorDecomposer<VoxelMap> dec{methodOptions()};
   Corridor a, b;
   const std::vector<Vec3> ends = {Vec3(-1.5, 0.05, 2.05), Vec3(1.5, 0.05, 2.05)};
   const std::vector<Vec3> noisy = {Vec3(-1.5, 0.05, 2.05), Vec3(-1.5, 0.05, 2.05), Vec3(-0.5, 0.05, 2.05),
@@ -558,14 +577,14 @@ TEST(CorridorDecomposer, DuplicateAndCollinearPointsGiveTheSameCorridorAsTheirEn
     EXPECT_TRUE(a.polytopes[i].b.isApprox(b.polytopes[i].b, 1e-9));
     EXPECT_NEAR(a.t_end[i], b.t_end[i], 1e-9);
   }
-  checkContract(b, map, CorridorOptions{}, nullptr, 0.04, 6);
+  checkContract(b, map, methodOptions(), nullptr, 0.04, 6);
   // A zero-length segment (one point twice) still gets a polytope around the point.
   Polytope P;
   ASSERT_EQ(dec.decomposeSegment(Vec3(0.05, 0.05, 2.05), Vec3(0.05, 0.05, 2.05), map, &P), Status::kOk);
   EXPECT_TRUE(P.contains(Vec3(0.05, 0.05, 2.05), 0.01));
 }
 
-TEST(CorridorDecomposer, ASingleVoxelGapIsPassableOnlyWithAMarginThatFitsIt) {
+TEST_P(Decomposer, ASingleVoxelGapIsPassableOnlyWithAMarginThatFitsIt) {
   // A wall x in [0, 0.1) with one free voxel at (0.05, 0.05, 2.05).
   VoxelMap map = freeMap();
   const Vec3i o = map.windowOrigin(), n = map.windowCells();
@@ -579,7 +598,7 @@ TEST(CorridorDecomposer, ASingleVoxelGapIsPassableOnlyWithAMarginThatFitsIt) {
       }
     }
   const std::vector<Vec3> path = {Vec3(-1.0, 0.05, 2.05), Vec3(1.0, 0.05, 2.05)};
-  CorridorOptions opt;
+  CorridorOptions opt = methodOptions();
   opt.margin = 0.02;
   opt.overlap_radius = 0.01;
   CorridorDecomposer<VoxelMap> dec(opt);
@@ -596,7 +615,7 @@ TEST(CorridorDecomposer, ASingleVoxelGapIsPassableOnlyWithAMarginThatFitsIt) {
   EXPECT_EQ(wide.decompose(path, map, &c), Status::kInfeasible) << wide.message();
 }
 
-TEST(CorridorDecomposer, UnknownVoxelsAreObstaclesOnlyOnRequest) {
+TEST_P(Decomposer, UnknownVoxelsAreObstaclesOnlyOnRequest) {
   VoxelMap map(smallMapParams());  // all Unknown
   // A known free tube of radius 0.5 m around y = 0, z = 2.
   const Vec3i o = map.windowOrigin(), n = map.windowCells();
@@ -610,7 +629,7 @@ TEST(CorridorDecomposer, UnknownVoxelsAreObstaclesOnlyOnRequest) {
         }
       }
   const std::vector<Vec3> path = {Vec3(-1.0, 0.0, 2.0), Vec3(1.0, 0.0, 2.0)};
-  CorridorOptions opt;
+  CorridorOptions opt = methodOptions();
   opt.unknown_is_obstacle = true;
   opt.margin = 0.1;
   CorridorDecomposer<VoxelMap> safe(opt);
@@ -627,9 +646,9 @@ TEST(CorridorDecomposer, UnknownVoxelsAreObstaclesOnlyOnRequest) {
 // ---------------------------------------------------------------------------
 // Statuses, budgets, allocation, polytopeAt
 
-TEST(CorridorDecomposer, BadInputsReturnStatusesWithMessages) {
+TEST_P(Decomposer, BadInputsReturnStatusesWithMessages) {
   VoxelMap map = freeMap();
-  CorridorDecomposer<VoxelMap> dec{CorridorOptions{}};
+  CorridorDecomposer<VoxelMap> dec{methodOptions()};
   Corridor c;
   const double nan = std::numeric_limits<double>::quiet_NaN();
   EXPECT_EQ(dec.decompose(std::vector<Vec3>{}, map, &c), Status::kInvalidArgument);
@@ -653,7 +672,7 @@ TEST(CorridorDecomposer, BadInputsReturnStatusesWithMessages) {
   Polytope P;
   EXPECT_EQ(dec.decomposeSegment(Vec3(nan, 0, 0), Vec3(0, 0, 2), map, &P), Status::kInvalidArgument);
   // Invalid options: validate() names the field; the constructor throws its message.
-  CorridorOptions bad;
+  CorridorOptions bad = methodOptions();
   bad.max_faces = 5;
   EXPECT_EQ(bad.validate().status(), Status::kInvalidArgument);
   EXPECT_NE(bad.validate().message().find("max_faces"), std::string::npos);
@@ -667,18 +686,22 @@ TEST(CorridorDecomposer, BadInputsReturnStatusesWithMessages) {
            [](CorridorOptions* o) { o->max_chord_deviation = -1.0; },
            [](CorridorOptions* o) { o->max_box_shrinks = -1; },
            [](CorridorOptions* o) { o->max_polytopes = 0; },
-           [](CorridorOptions* o) { o->time_budget = std::numeric_limits<double>::quiet_NaN(); }}) {
-    CorridorOptions o;
+           [](CorridorOptions* o) { o->time_budget = std::numeric_limits<double>::quiet_NaN(); },
+           [](CorridorOptions* o) { o->firi_iterations = 0; },
+           [](CorridorOptions* o) { o->firi_volume_tolerance = -0.1; },
+           [](CorridorOptions* o) { o->mvie_max_newton = 0; },
+           [](CorridorOptions* o) { o->method = static_cast<CorridorMethod>(7); }}) {
+    CorridorOptions o = methodOptions();
     mutate(&o);
     EXPECT_EQ(o.validate().status(), Status::kInvalidArgument);
   }
-  EXPECT_TRUE(CorridorOptions{}.validate());
+  EXPECT_TRUE(methodOptions().validate());
 }
 
-TEST(CorridorDecomposer, WorkBoundAndTimeBudgetReturnTheCorridorMadeSoFar) {
+TEST_P(Decomposer, WorkBoundAndTimeBudgetReturnTheCorridorMadeSoFar) {
   VoxelMap map = freeMap();
   const std::vector<Vec3> path = {Vec3(-3, 0, 2), Vec3(3, 0, 2)};
-  CorridorOptions opt;
+  CorridorOptions opt = methodOptions();
   opt.max_polytopes = 2;
   CorridorDecomposer<VoxelMap> dec(opt);
   Corridor c;
@@ -709,13 +732,13 @@ TEST(Corridor, PolytopeAtPicksTheIntervalAndMovesOnOnceThePointIsInsideTheNext) 
   EXPECT_EQ(Corridor{}.polytopeAt(0.0), nullptr);
 }
 
-TEST(CorridorDecomposer, ASecondCallWithTheSameRouteAllocatesNothing) {
+TEST_P(Decomposer, ASecondCallWithTheSameRouteAllocatesNothing) {
   VoxelMap map(forestMapParams());
   ForestCase fc;
   std::uint64_t seed = 1;
   while (!makeForestRoute(249, seed, &map, &fc) && seed < 6) ++seed;
   ASSERT_LT(seed, 6u);
-  CorridorDecomposer<VoxelMap> dec{CorridorOptions{}};
+  CorridorDecomposer<VoxelMap> dec{methodOptions()};
   Corridor c;
   ASSERT_EQ(dec.decompose(fc.route, map, &c), Status::kOk) << dec.message();
   const testing::AllocationCounter counter;
@@ -726,13 +749,13 @@ TEST(CorridorDecomposer, ASecondCallWithTheSameRouteAllocatesNothing) {
 // ---------------------------------------------------------------------------
 // The consumer: an MPC constrained by the corridor keeps the true plant inside it
 
-TEST(CorridorMpc, MpcWithTheForestCorridorKeepsTheTruePlantInsideThePolytopes) {
+TEST_P(Decomposer, MpcWithTheForestCorridorKeepsTheTruePlantInsideThePolytopes) {
   VoxelMap map(forestMapParams());
   ForestCase fc;
   std::uint64_t seed = 2;
   while (!makeForestRoute(249, seed, &map, &fc) && seed < 8) ++seed;
   ASSERT_LT(seed, 8u);
-  CorridorDecomposer<VoxelMap> dec{CorridorOptions{}};
+  CorridorDecomposer<VoxelMap> dec{methodOptions()};
   Corridor corridor;
   ASSERT_EQ(dec.decompose(fc.route, map, &corridor), Status::kOk) << dec.message();
   const MpcOptions opt;
@@ -775,7 +798,7 @@ TEST(CorridorMpc, MpcWithTheForestCorridorKeepsTheTruePlantInsideThePolytopes) {
   EXPECT_LE(worst_ref, 0.0);  // the reference itself is inside (the corridor contract)
   EXPECT_EQ(not_ok, 0);
   EXPECT_LT(worst, 0.10);  // Mpc's stated margin for the default plant (mpc.hpp)
-  std::printf("[ info ] MPC in a %zu-polytope forest corridor: largest excursion outside %.4f m\n", corridor.size(),
+  std::printf("[ info ] %s: MPC in a %zu-polytope forest corridor: largest excursion outside %.4f m\n", std::string(toString(GetParam())).c_str(), corridor.size(),
               worst);
 }
 

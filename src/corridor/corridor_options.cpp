@@ -6,7 +6,7 @@ namespace kinojgm {
 
 Check CorridorOptions::validate() const {
   auto bad = [](const char* m) { return Error(Status::kInvalidArgument, std::string("CorridorOptions: ") + m); };
-  if (method != CorridorMethod::kLiu) return bad("unknown method");
+  if (method != CorridorMethod::kLiu && method != CorridorMethod::kFiri) return bad("unknown method");
   if (max_faces < 6) return bad("max_faces must be >= 6 (the local box)");
   if (max_faces > 64) return bad("max_faces must be <= 64");
   if (!box_half_size.allFinite() || (box_half_size.array() <= 0.0).any())
@@ -20,6 +20,10 @@ Check CorridorOptions::validate() const {
   if (!std::isfinite(overlap_radius) || overlap_radius < 0.0) return bad("overlap_radius must be finite and >= 0");
   if (max_box_shrinks < 0) return bad("max_box_shrinks must be >= 0");
   if (max_polytopes < 1) return bad("max_polytopes must be >= 1");
+  if (firi_iterations < 1) return bad("firi_iterations must be >= 1");
+  if (!std::isfinite(firi_volume_tolerance) || firi_volume_tolerance < 0.0)
+    return bad("firi_volume_tolerance must be finite and >= 0");
+  if (mvie_max_newton < 1) return bad("mvie_max_newton must be >= 1");
   if (std::isnan(time_budget)) return bad("time_budget must not be NaN");
   return ok();
 }

@@ -1,6 +1,7 @@
 #pragma once
 // Implementation of CorridorDecomposer (see corridor_decomposer.hpp).
 
+#include <Eigen/Cholesky>
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -9,6 +10,7 @@
 #include <utility>
 
 #include "kinojgm/core/timing.hpp"
+#include "kinojgm/corridor/detail/mvie.hpp"
 #include "kinojgm/corridor/detail/small_lp.hpp"
 #include "kinojgm/map/occupancy.hpp"
 #include "kinojgm/map/voxel_map_params.hpp"
@@ -67,6 +69,7 @@ CorridorDecomposer<Map>::CorridorDecomposer(const CorridorOptions& options) : op
   times_.reserve(4096);
   grid_.reserve(1u << 16);
   obs_c_.reserve(8192);
+  obs_e_.reserve(8192);
   surf_.reserve(16384);
   obs_q_.reserve(8192);
   obs_d_.reserve(8192);
@@ -407,9 +410,13 @@ bool CorridorDecomposer<Map>::gatherObstacles(const Map& map, const Aabb& box) {
   // The surface voxels whose grown cubes reach into the box (the others are kept
   // margin away by the box faces).
   obs_c_.clear();
+  obs_e_.clear();
   const Vec3 bmin = box.min - Vec3::Constant(h + m), bmax = box.max + Vec3::Constant(h + m);
   for (const Vec3& c : surf_)
-    if ((c.array() > bmin.array()).all() && (c.array() < bmax.array()).all()) obs_c_.push_back(c);
+    if ((c.array() > bmin.array()).all() && (c.array() < bmax.array()).all()) {
+      obs_c_.push_back(c);
+      obs_e_.push_back(Vec3::Constant(h));
+    }
   stats_.obstacle_voxels += obs_c_.size();
   return true;
 }
@@ -464,42 +471,7 @@ void CorridorDecomposer<Map>::fitEllipsoid(const Vec3& p0, const Vec3& p1) {
 }
 
 template <class Map>
-bool CorridorDecomposer<Map>::buildInBox(const Map& map, const Vec3& p0, const Vec3& p1, const Aabb& box,
-                                         Status* status, std::size_t segment) {
-  *status = Status::kOk;
-  seg0_ = p0;
-  seg1_ = p1;
-  const double h = 0.5 * res_, m = options_.margin, eps = options_.overlap_radius;
-  gatherObstacles(map, box);
-  // Representative obstacle points: the cube's point nearest the segment point nearest
-  // its centre, moved towards the segment by the margin (a point of the grown cube).
-  obs_q_.clear();
-  for (const Vec3& c : obs_c_) {
-    const Vec3 ab = p1 - p0;
-    const double l2 = ab.squaredNorm();
-    const double t = l2 > 0.0 ? std::clamp((c - p0).dot(ab) / l2, 0.0, 1.0) : 0.0;
-    const Vec3 s = p0 + t * ab;
-    const Vec3 q = s.cwiseMax(c - Vec3::Constant(h)).cwiseMin(c + Vec3::Constant(h));
-    const Vec3 dq = s - q;
-    const double dist = dq.norm();
-    if (dist < m + eps || !(dist > 1e-12)) {
-      *status = fail(Status::kInfeasible, "CorridorDecomposer: segment " + std::to_string(segment) +
-                                              " passes within margin + overlap_radius of an obstacle voxel");
-      return true;
-    }
-    obs_q_.push_back(q + dq * (m / dist));
-  }
-  fitEllipsoid(p0, p1);
-  const Mat3& R = ell_R_;
-  const Vec3 inv2 = ell_axes_.cwiseAbs2().cwiseInverse();
-  obs_d_.resize(obs_q_.size());
-  active_.clear();
-  for (std::size_t k = 0; k < obs_q_.size(); ++k) {
-    const Vec3 l = R.transpose() * (obs_q_[k] - ell_d_);
-    obs_d_[k] = l.cwiseAbs2().dot(inv2);
-    active_.push_back(static_cast<int>(k));
-  }
-  // The local box.
+void CorridorDecomposer<Map>::resetToBox(const Aabb& box) {
   num_faces_ = 0;
   for (int j = 0; j < 3; ++j) {
     Face hiF, loF;
@@ -514,9 +486,79 @@ bool CorridorDecomposer<Map>::buildInBox(const Map& map, const Vec3& p0, const V
     faces_[static_cast<std::size_t>(num_faces_++)] = hiF;
     faces_[static_cast<std::size_t>(num_faces_++)] = loF;
   }
+}
+
+template <class Map>
+bool CorridorDecomposer<Map>::buildInBox(const Map& map, const Vec3& p0, const Vec3& p1, const Aabb& box,
+                                         Status* status, std::size_t segment) {
+  *status = Status::kOk;
+  seg0_ = p0;
+  seg1_ = p1;
+  gatherObstacles(map, box);
+  if (!representativePoints(segment, status)) return true;
+  const bool fits = options_.method == CorridorMethod::kFiri ? firiFaces(box, segment, status)
+                                                               : liuFaces(box, segment, status);
+  if (!fits) return false;
+  if (*status != Status::kOk) return true;
+  return pruneRedundant() <= options_.max_faces;
+}
+
+template <class Map>
+bool CorridorDecomposer<Map>::representativePoints(std::size_t segment, Status* status) {
+  const double m = options_.margin, eps = options_.overlap_radius;
+  const Vec3 p0 = seg0_, p1 = seg1_;
+  // Representative obstacle points: the box's point nearest the segment (alternating
+  // projections between the two), moved towards the segment by the margin (a point
+  // of the grown box).
+  obs_q_.clear();
+  const Vec3 ab = p1 - p0;
+  const double l2 = ab.squaredNorm();
+  for (std::size_t k = 0; k < obs_c_.size(); ++k) {
+    const Vec3 lo = obs_c_[k] - obs_e_[k], hi = obs_c_[k] + obs_e_[k];
+    Vec3 q = obs_c_[k], s = p0;
+    for (int it = 0; it < 3; ++it) {
+      const double t = l2 > 0.0 ? std::clamp((q - p0).dot(ab) / l2, 0.0, 1.0) : 0.0;
+      s = p0 + t * ab;
+      q = s.cwiseMax(lo).cwiseMin(hi);
+    }
+    const Vec3 dq = s - q;
+    const double dist = dq.norm();
+    if (dist < m + eps || !(dist > 1e-12)) {
+      *status = fail(Status::kInfeasible, "CorridorDecomposer: segment " + std::to_string(segment) +
+                                              " passes within margin + overlap_radius of an obstacle voxel");
+      return false;
+    }
+    obs_q_.push_back(q + dq * (m / dist));
+  }
+  return true;
+}
+
+template <class Map>
+bool CorridorDecomposer<Map>::liuFaces(const Aabb& box, std::size_t segment, Status* status) {
+  const Vec3 p0 = seg0_, p1 = seg1_;
+  fitEllipsoid(p0, p1);
+  const Mat3& R = ell_R_;
+  const Vec3 inv2 = ell_axes_.cwiseAbs2().cwiseInverse();
+  obs_d_.resize(obs_q_.size());
+  for (std::size_t k = 0; k < obs_q_.size(); ++k) {
+    const Vec3 l = R.transpose() * (obs_q_[k] - ell_d_);
+    obs_d_[k] = l.cwiseAbs2().dot(inv2);
+  }
   const Mat3 M = R * ell_axes_.cwiseAbs2().asDiagonal() * R.transpose();
-  // Liu's FindPolyhedron: nearest active obstacle in the ellipsoid metric, its plane,
-  // drop what the plane excludes.
+  const Mat3 Minv = R * inv2.asDiagonal() * R.transpose();
+  resetToBox(box);
+  return greedyFaces(ell_d_, M, Minv, false, segment, status);
+}
+
+template <class Map>
+bool CorridorDecomposer<Map>::greedyFaces(const Vec3& d, const Mat3& M, const Mat3& Minv, bool metric_nearest,
+                                          std::size_t segment, Status* status) {
+  const double m = options_.margin, eps = options_.overlap_radius;
+  const Vec3 p0 = seg0_, p1 = seg1_;
+  active_.clear();
+  for (std::size_t k = 0; k < obs_c_.size(); ++k) active_.push_back(static_cast<int>(k));
+  // Nearest active obstacle in the ellipsoid's metric, its plane, drop what the plane
+  // excludes (Liu's FindPolyhedron; FIRI's half-space step).
   std::size_t best = 0;
   for (std::size_t k = 1; k < active_.size(); ++k)
     if (obs_d_[static_cast<std::size_t>(active_[k])] < obs_d_[static_cast<std::size_t>(active_[best])]) best = k;
@@ -524,21 +566,38 @@ bool CorridorDecomposer<Map>::buildInBox(const Map& map, const Vec3& p0, const V
     if (num_faces_ >= kMaxBuildFaces) return false;
     const std::size_t j = static_cast<std::size_t>(active_[best]);
     const Vec3& c = obs_c_[j];
-    const Vec3 g = R * inv2.cwiseProduct(R.transpose() * (obs_q_[j] - ell_d_));
+    const Vec3& e = obs_e_[j];
+    const Vec3 lo = c - e, hi = c + e;
+    Vec3 y;
+    if (metric_nearest) {
+      // The box's point nearest the centre in the metric (coordinate descent on the
+      // convex quadratic, from the Euclidean nearest point; any point of the box gives
+      // a valid plane below, this one the least conservative).
+      y = d.cwiseMax(lo).cwiseMin(hi);
+      for (int sweep = 0; sweep < 6; ++sweep)
+        for (int a = 0; a < 3; ++a) {
+          const Vec3 r = y - d;
+          y[a] = std::clamp(y[a] - Minv.row(a).dot(r) / Minv(a, a), lo[a], hi[a]);
+        }
+    } else {
+      y = obs_q_[j];
+    }
+    const Vec3 g = Minv * (y - d);
     const double gn = g.norm();
     Vec3 n = gn > 1e-300 ? Vec3(g / gn) : Vec3::UnitX();
-    double bb = n.dot(c) - h * n.lpNorm<1>() - m;
+    // The plane supporting the box grown by the margin: n'c - |n|'e - m.
+    double bb = n.dot(c) - n.cwiseAbs().dot(e) - m;
     Face f;
     if (!(gn > 1e-300) || !n.allFinite() || std::max(n.dot(p0), n.dot(p1)) > bb - eps) {
-      // The tangent plane would cut the segment: separate the segment from the cube
-      // by their closest points instead.
-      const Vec3 lo = c - Vec3::Constant(h), hi = c + Vec3::Constant(h);
+      // The tangent plane would cut the segment (or come within overlap_radius): the
+      // plane through the closest points of the segment and the box instead (FIRI's
+      // restrictive inflation keeps the seed inside the same way).
       const double t = detail::closestSegmentParamToBox(p0, p1, lo, hi);
       const Vec3 s = p0 + t * (p1 - p0);
-      const Vec3 y = s.cwiseMax(lo).cwiseMin(hi);
-      const double dist = (y - s).norm();
-      n = (y - s) / dist;
-      bb = n.dot(c) - h * n.lpNorm<1>() - m;
+      const Vec3 yb = s.cwiseMax(lo).cwiseMin(hi);
+      const double dist = (yb - s).norm();
+      n = (yb - s) / dist;
+      bb = n.dot(c) - n.cwiseAbs().dot(e) - m;
       if (!(dist >= m + eps) || !(dist > 1e-12) || std::max(n.dot(p0), n.dot(p1)) > bb - eps + 1e-9) {
         *status = fail(Status::kInfeasible, "CorridorDecomposer: segment " + std::to_string(segment) +
                                                 " passes within margin + overlap_radius of an obstacle voxel");
@@ -547,20 +606,21 @@ bool CorridorDecomposer<Map>::buildInBox(const Map& map, const Vec3& p0, const V
       f.witness = s + n * (bb - n.dot(s));
     } else {
       const Vec3 Mn = M * n;
-      f.witness = ell_d_ + Mn * ((bb - n.dot(ell_d_)) / n.dot(Mn));
+      f.witness = d + Mn * ((bb - n.dot(d)) / n.dot(Mn));
     }
     f.n = n;
     f.b = bb;
     faces_[static_cast<std::size_t>(num_faces_++)] = f;
-    // Drop the obstacles whose grown cube lies beyond the plane, and find the nearest
+    // Drop the obstacles whose grown box lies beyond the plane, and find the nearest
     // of the others in the same pass.
-    const double thr = bb + h * n.lpNorm<1>() + m;
+    const Vec3 an = n.cwiseAbs();
+    const double thr = bb + m;
     std::size_t w = 0;
     double best_d = std::numeric_limits<double>::infinity();
     for (std::size_t k = 0; k < active_.size(); ++k) {
       const int idx = active_[k];
       const std::size_t u = static_cast<std::size_t>(idx);
-      if (u == j || n.dot(obs_c_[u]) >= thr) continue;
+      if (u == j || n.dot(obs_c_[u]) - an.dot(obs_e_[u]) >= thr) continue;
       if (obs_d_[u] < best_d) {
         best_d = obs_d_[u];
         best = w;
@@ -569,7 +629,76 @@ bool CorridorDecomposer<Map>::buildInBox(const Map& map, const Vec3& p0, const V
     }
     active_.resize(w);
   }
-  return pruneRedundant() <= options_.max_faces;
+  return true;
+}
+
+template <class Map>
+bool CorridorDecomposer<Map>::firiFaces(const Aabb& box, std::size_t segment, Status* status) {
+  // Wang et al. 2022, Sec. V (FIRI): the seed ellipsoid on the segment, then passes
+  // of (a) half-spaces from the current ellipsoid, kept off the segment, (b) the
+  // maximum-volume ellipsoid inscribed in their polytope, while its volume grows.
+  const Vec3 p0 = seg0_, p1 = seg1_;
+  const Vec3 mid = 0.5 * (p0 + p1);
+  const double len = (p1 - p0).norm();
+  const double a = std::max(0.5 * len, 1e-3);
+  const Vec3 u = len > 1e-12 ? Vec3((p1 - p0) / len) : Vec3::UnitX();
+  const Vec3 v = std::abs(u.z()) < 0.9 ? u.cross(Vec3::UnitZ()).normalized() : u.cross(Vec3::UnitX()).normalized();
+  const Vec3 w = u.cross(v);
+  Mat3 R;
+  R << u, v, w;
+  // A needle along the segment: its metric makes the first planes follow the segment.
+  const double r0 = std::max(0.25 * a, 1e-3);
+  Mat3 S = R * Vec3(a * a, r0 * r0, r0 * r0).asDiagonal() * R.transpose();
+  Mat3 L = S.llt().matrixL();
+  Vec3 d = mid;
+  double prev_volume = 0.0;
+  detail::MvieOptions mo;
+  mo.max_newton = options_.mvie_max_newton;
+  mo.gap_tol = 1e-3;
+  for (int pass = 0; pass < options_.firi_iterations; ++pass) {
+    ++stats_.ellipsoid_passes;
+    const Mat3 M = L * L.transpose();
+    const Mat3 Linv = L.template triangularView<Eigen::Lower>().solve(Mat3::Identity());
+    const Mat3 Minv = Linv.transpose() * Linv;
+    // Ordering keys: the metric distance of each box's Euclidean nearest point.
+    obs_d_.resize(obs_c_.size());
+    for (std::size_t k = 0; k < obs_c_.size(); ++k) {
+      const Vec3 y = d.cwiseMax(obs_c_[k] - obs_e_[k]).cwiseMin(obs_c_[k] + obs_e_[k]);
+      obs_d_[k] = (Linv * (y - d)).squaredNorm();
+    }
+    resetToBox(box);
+    if (!greedyFaces(d, M, Minv, true, segment, status)) return false;
+    if (*status != Status::kOk) return true;
+    if (pass + 1 == options_.firi_iterations) break;
+    // (b) The inscribed ellipsoid, started from the current one scaled into the new
+    // polytope (or, if its centre fell outside, moved to the segment's middle, which
+    // every face keeps overlap_radius inside).
+    const int nf = num_faces_;
+    for (int i = 0; i < nf; ++i) {
+      mvie_a_[static_cast<std::size_t>(i)] = faces_[static_cast<std::size_t>(i)].n;
+      mvie_b_[static_cast<std::size_t>(i)] = faces_[static_cast<std::size_t>(i)].b;
+    }
+    double sc = detail::inscribedScale(mvie_a_.data(), mvie_b_.data(), nf, d, L);
+    Vec3 d0 = d;
+    if (!(sc > 0.0)) {
+      d0 = mid;
+      sc = detail::inscribedScale(mvie_a_.data(), mvie_b_.data(), nf, d0, L);
+    }
+    if (!(sc > 0.0)) break;  // the segment lies on a face (overlap_radius 0): keep this polytope
+    detail::MvieResult res;
+    if (!detail::solveMvie(mvie_a_.data(), mvie_b_.data(), nf, d0, (0.95 * sc) * L, mo, &res)) break;
+    stats_.mvie_newton_steps += static_cast<std::size_t>(res.newton);
+    const double vol = detail::ellipsoidVolume(res.L);
+    d = res.d;
+    L = res.L;
+    if (pass > 0 && vol <= prev_volume * (1.0 + options_.firi_volume_tolerance)) {
+      // Converged: one more half-space pass would hardly change the polytope; this
+      // polytope is the one around the previous ellipsoid, still valid.
+      break;
+    }
+    prev_volume = vol;
+  }
+  return true;
 }
 
 template <class Map>

@@ -31,6 +31,8 @@ struct CorridorStats {
   std::size_t obstacle_voxels{0};  ///< Occupied surface voxels inside the local boxes.
   std::size_t faces{0};            ///< Faces over all polytopes (after pruning).
   std::size_t lp_solves{0};        ///< Redundancy LPs solved.
+  std::size_t ellipsoid_passes{0};   ///< FIRI: half-space passes over all polytopes.
+  std::size_t mvie_newton_steps{0};  ///< FIRI: Newton steps of the inscribed ellipsoids.
   double time_s{0.0};              ///< Wall time [s].
 };
 
@@ -128,6 +130,17 @@ class CorridorDecomposer {
   bool buildInBox(const Map& map, const Vec3& p0, const Vec3& p1, const Aabb& box, Status* status,
                   std::size_t segment);
   bool gatherObstacles(const Map& map, const Aabb& box);
+  void resetToBox(const Aabb& box);
+  // obs_q_: each box's point nearest the segment, moved towards it by the margin; false
+  // (with *status) when a box comes within margin + overlap_radius of the segment.
+  bool representativePoints(std::size_t segment, Status* status);
+  // The faces of one method into faces_ (false: more than kMaxBuildFaces).
+  bool liuFaces(const Aabb& box, std::size_t segment, Status* status);
+  bool firiFaces(const Aabb& box, std::size_t segment, Status* status);
+  // Greedy separation of obs_* around the ellipsoid (d, M = shape, Minv), in the order
+  // of obs_d_; metric_nearest: each box's point nearest d in the metric, else obs_q_.
+  bool greedyFaces(const Vec3& d, const Mat3& M, const Mat3& Minv, bool metric_nearest, std::size_t segment,
+                   Status* status);
   void fitEllipsoid(const Vec3& p0, const Vec3& p1);
   int pruneRedundant();
   std::size_t greedyEnd(std::size_t s) const;
@@ -146,7 +159,8 @@ class CorridorDecomposer {
   Vec3i cache_lo_{Vec3i::Zero()}, cache_hi_{Vec3i::Zero()};
   bool cache_valid_{false};
   std::size_t ahead_from_{0};  // first path sample whose box the grid may also cover
-  std::vector<Vec3> obs_c_;
+  std::vector<Vec3> obs_c_;  // obstacle boxes: centres and half-extents [m]
+  std::vector<Vec3> obs_e_;
   std::vector<Vec3> obs_q_;
   std::vector<double> obs_d_;
   std::vector<int> active_;
@@ -158,6 +172,8 @@ class CorridorDecomposer {
   std::array<Face, kMaxBuildFaces> faces_{};
   std::array<bool, kMaxBuildFaces> keep_{};
   int num_faces_{0};
+  std::array<Vec3, kMaxBuildFaces> mvie_a_{};  // FIRI: the faces handed to the MVIE
+  std::array<double, kMaxBuildFaces> mvie_b_{};
   Vec3 seg0_{Vec3::Zero()}, seg1_{Vec3::Zero()};  // the segment being decomposed
   double res_{0.1};
 };

@@ -10,20 +10,30 @@
 
 namespace kinojgm {
 
-/// Free-space decomposition methods of CorridorDecomposer.
-/// (FIRI, Wang et al. 2022, is not implemented yet: Liu's method is the only one.)
+/// Free-space decomposition methods of CorridorDecomposer. Liu's method is the
+/// default: in the camera-filled benchmark of docs/BENCHMARKS.md (corridor section)
+/// FIRI gives larger polytopes but costs more per polytope, and the issue's rule is
+/// that FIRI becomes the default only if it is both faster and larger.
 enum class CorridorMethod {
   /// Liu et al., "Planning Dynamically Feasible Trajectories for Quadrotors Using Safe
   /// Flight Corridors in 3-D Complex Environments", RA-L 2017, Sec. III: an ellipsoid
   /// around the segment shrunk onto the nearest obstacles, then half-spaces tangent
   /// to it at the obstacles in order of ellipsoidal distance, inside a local box.
   kLiu = 0,
+  /// FIRI, Wang et al., "Geometrically Constrained Trajectory Optimization for
+  /// Multicopters", IEEE T-RO 2022, Sec. V (fast iterative region inflation): from an
+  /// ellipsoid seeded on the segment, alternately (a) half-spaces tangent to the
+  /// ellipsoid's level sets at the obstacles, kept from cutting the segment (the
+  /// paper's restrictive inflation), and (b) the maximum-volume ellipsoid inscribed in
+  /// the resulting polytope, until that volume stops growing.
+  kFiri = 1,
 };
 
-/// Stable name of a method ("Liu").
+/// Stable name of a method ("Liu", "FIRI").
 constexpr std::string_view toString(CorridorMethod m) noexcept {
   switch (m) {
     case CorridorMethod::kLiu: return "Liu";
+    case CorridorMethod::kFiri: return "FIRI";
   }
   return "Unknown";
 }
@@ -67,6 +77,16 @@ struct CorridorOptions {
   int max_box_shrinks{3};
   /// Work bound: most polytopes per call, >= 1 (kMaxIterations beyond, with those made).
   std::size_t max_polytopes{1000};
+  /// FIRI only: most half-space passes per polytope, >= 1 (each pass after the first
+  /// follows a maximum-volume inscribed ellipsoid, so 1 is a single pass around the
+  /// seed ellipsoid).
+  int firi_iterations{4};
+  /// FIRI only: the passes stop once the inscribed ellipsoid's volume grew by less
+  /// than this fraction over the previous one, >= 0.
+  double firi_volume_tolerance{0.02};
+  /// FIRI only: most Newton steps of one maximum-volume inscribed ellipsoid (over all
+  /// its barrier stages), >= 1; the ellipsoid is inscribed whatever stopped it.
+  int mvie_max_newton{60};
   /// Wall-clock budget [s] per call; <= 0 means unlimited. Past it: kTimeout with the
   /// polytopes made so far (they cover the start of the route).
   double time_budget{0.0};
