@@ -67,10 +67,10 @@ CorridorDecomposer<Map>::CorridorDecomposer(const CorridorOptions& options) : op
   if (!c) throw std::invalid_argument(c.message());
   samples_.reserve(4096);
   times_.reserve(4096);
-  grid_.reserve(1u << 16);
+  occ_.reserve(1u << 14);
+  surf_bits_.reserve(1u << 14);
   obs_c_.reserve(8192);
   obs_e_.reserve(8192);
-  surf_.reserve(16384);
   obs_q_.reserve(8192);
   obs_d_.reserve(8192);
   active_.reserve(8192);
@@ -364,60 +364,115 @@ bool CorridorDecomposer<Map>::gatherObstacles(const Map& map, const Aabb& box) {
       lo = ulo;
       hi = uhi;
     }
+    // The grid: one bit per voxel, a column of ceil(nz / 64) words per (x, y), so that
+    // the surface test and the runs along z are word operations.
     const Vec3i dims = hi - lo;
     const std::size_t nx = static_cast<std::size_t>(dims.x()), ny = static_cast<std::size_t>(dims.y()),
                       nz = static_cast<std::size_t>(dims.z());
+    const std::size_t W = (nz + 63) / 64;
+    col_words_ = W;
     const bool uio = options_.unknown_is_obstacle;
-    // Out of the window: unknown.
-    grid_.assign(nx * ny * nz, static_cast<std::uint8_t>(uio));
+    // Out of the window: unknown (obstacle iff unknown_is_obstacle).
+    const std::uint64_t all = ~std::uint64_t{0};
+    occ_.assign(nx * ny * W, uio ? all : 0);
+    if (uio && nz % 64 != 0)
+      for (std::size_t c = 0; c < nx * ny; ++c) occ_[c * W + W - 1] = all >> (64 - nz % 64);
     map.forEachVoxelRow(lo, hi, [&](const Vec3i& first, int count, const auto& row) {
-      std::uint8_t* dst =
-          grid_.data() +
-          (static_cast<std::size_t>(first.z() - lo.z()) * ny + static_cast<std::size_t>(first.y() - lo.y())) * nx +
-          static_cast<std::size_t>(first.x() - lo.x());
+      const std::size_t z = static_cast<std::size_t>(first.z() - lo.z());
+      const std::size_t word = z / 64;
+      const std::uint64_t bit = std::uint64_t{1} << (z % 64);
+      std::uint64_t* dst = occ_.data() +
+                           ((static_cast<std::size_t>(first.y() - lo.y())) * nx +
+                            static_cast<std::size_t>(first.x() - lo.x())) * W + word;
       if (uio) {
         for (int k = 0; k < count; ++k) {
-          const CellState s = row[k];
-          dst[k] = static_cast<std::uint8_t>(s == CellState::kOccupied || s == CellState::kUnknown);
+          const CellState st = row[k];
+          if (st == CellState::kFree) dst[static_cast<std::size_t>(k) * W] &= ~bit;
         }
       } else {
-        for (int k = 0; k < count; ++k) dst[k] = static_cast<std::uint8_t>(row[k] == CellState::kOccupied);
+        for (int k = 0; k < count; ++k)
+          if (row[k] == CellState::kOccupied) dst[static_cast<std::size_t>(k) * W] |= bit;
       }
     });
     stats_.voxels_read += nx * ny * nz;
-    surf_.clear();
-    for (std::size_t z = 0; z < nz; ++z)
-      for (std::size_t y = 0; y < ny; ++y) {
-        const std::size_t row = (z * ny + y) * nx;
-        for (std::size_t x = 0; x < nx; ++x) {
-          const std::size_t i = row + x;
-          if (!grid_[i]) continue;
-          // Surface voxel: a face neighbour that is not an obstacle (the grid's rim
-          // counts as surface: those voxels may border anything).
-          const bool surface = x == 0 || y == 0 || z == 0 || x + 1 == nx || y + 1 == ny || z + 1 == nz ||
-                               !grid_[i - 1] || !grid_[i + 1] || !grid_[i - nx] || !grid_[i + nx] ||
-                               !grid_[i - nx * ny] || !grid_[i + nx * ny];
-          if (!surface) continue;
-          surf_.emplace_back((lo.x() + static_cast<double>(x) + 0.5) * res,
-                             (lo.y() + static_cast<double>(y) + 0.5) * res,
-                             (lo.z() + static_cast<double>(z) + 0.5) * res);
+    // Surface voxels: an obstacle with a face neighbour that is not one (the grid's
+    // rim counts as surface: those voxels may border anything).
+    surf_bits_.assign(nx * ny * W, 0);
+    for (std::size_t y = 0; y < ny; ++y)
+      for (std::size_t x = 0; x < nx; ++x) {
+        const std::size_t c = (y * nx + x) * W;
+        const bool rim = x == 0 || y == 0 || x + 1 == nx || y + 1 == ny;
+        for (std::size_t w = 0; w < W; ++w) {
+          const std::uint64_t o = occ_[c + w];
+          if (!o) continue;
+          if (rim) {
+            surf_bits_[c + w] = o;
+            continue;
+          }
+          // Neighbours above and below (bit z + 1 and z - 1), across words; nothing
+          // beyond the grid's z range.
+          const std::uint64_t up = (o >> 1) | (w + 1 < W ? occ_[c + w + 1] << 63 : 0);
+          const std::uint64_t down = (o << 1) | (w > 0 ? occ_[c + w - 1] >> 63 : 0);
+          const std::uint64_t inner =
+              up & down & occ_[c + w - W] & occ_[c + w + W] & occ_[c + w - nx * W] & occ_[c + w + nx * W];
+          surf_bits_[c + w] = o & ~inner;
         }
       }
     cache_lo_ = lo;
     cache_hi_ = hi;
     cache_valid_ = true;
   }
-  // The surface voxels whose grown cubes reach into the box (the others are kept
-  // margin away by the box faces).
+  // The surface voxels whose grown cubes reach into the box (centre strictly within
+  // h + margin of it; the others are kept margin away by the box faces), merged into
+  // boxes along z: each run of consecutive surface voxels of a column is one box, the
+  // union of their cubes.
   obs_c_.clear();
   obs_e_.clear();
   const Vec3 bmin = box.min - Vec3::Constant(h + m), bmax = box.max + Vec3::Constant(h + m);
-  for (const Vec3& c : surf_)
-    if ((c.array() > bmin.array()).all() && (c.array() < bmax.array()).all()) {
-      obs_c_.push_back(c);
-      obs_e_.push_back(Vec3::Constant(h));
-    }
-  stats_.obstacle_voxels += obs_c_.size();
+  Vec3i ilo, ihi;  // voxel index range (inclusive) of the centres strictly inside
+  for (int j = 0; j < 3; ++j) {
+    int i0 = static_cast<int>(std::floor(bmin[j] / res - 0.5));
+    while ((i0 + 0.5) * res <= bmin[j]) ++i0;
+    while ((i0 - 0.5) * res > bmin[j]) --i0;
+    int i1 = static_cast<int>(std::ceil(bmax[j] / res - 0.5));
+    while ((i1 + 0.5) * res >= bmax[j]) --i1;
+    while ((i1 + 1.5) * res < bmax[j]) ++i1;
+    ilo[j] = std::max(i0, cache_lo_[j]);
+    ihi[j] = std::min(i1, cache_hi_[j] - 1);
+  }
+  const std::size_t W = col_words_;
+  const std::size_t nx = static_cast<std::size_t>(cache_hi_.x() - cache_lo_.x());
+  std::size_t voxels = 0;
+  if ((ilo.array() <= ihi.array()).all()) {
+    const int z0 = ilo.z() - cache_lo_.z(), z1 = ihi.z() - cache_lo_.z();  // bits [z0, z1]
+    for (int y = ilo.y(); y <= ihi.y(); ++y)
+      for (int x = ilo.x(); x <= ihi.x(); ++x) {
+        const std::size_t c =
+            (static_cast<std::size_t>(y - cache_lo_.y()) * nx + static_cast<std::size_t>(x - cache_lo_.x())) * W;
+        for (std::size_t w = 0; w < W; ++w) {
+          const int base = static_cast<int>(64 * w);
+          if (base > z1 || base + 63 < z0) continue;
+          std::uint64_t bits = surf_bits_[c + w];
+          if (!bits) continue;
+          // Keep bits z0 - base .. z1 - base.
+          if (z0 > base) bits &= ~std::uint64_t{0} << (z0 - base);
+          if (z1 - base < 63) bits &= ~(~std::uint64_t{0} << (z1 - base + 1));
+          while (bits) {
+            const int start = __builtin_ctzll(bits);
+            const std::uint64_t shifted = bits >> start;
+            const int len = ~shifted == 0 ? 64 - start : __builtin_ctzll(~shifted);
+            const double zlo = (cache_lo_.z() + base + start) * res;
+            obs_c_.emplace_back((x + 0.5) * res, (y + 0.5) * res, zlo + 0.5 * len * res);
+            obs_e_.emplace_back(h, h, 0.5 * len * res);
+            voxels += static_cast<std::size_t>(len);
+            if (start + len >= 64) break;
+            bits &= ~std::uint64_t{0} << (start + len);
+          }
+        }
+      }
+  }
+  stats_.obstacle_voxels += voxels;
+  stats_.obstacle_boxes += obs_c_.size();
   return true;
 }
 

@@ -29,6 +29,7 @@ struct CorridorStats {
   std::size_t box_shrinks{0};      ///< Retries with a smaller box (too many faces).
   std::size_t voxels_read{0};      ///< Voxels read from the map.
   std::size_t obstacle_voxels{0};  ///< Occupied surface voxels inside the local boxes.
+  std::size_t obstacle_boxes{0};   ///< The boxes they were merged into (runs along z).
   std::size_t faces{0};            ///< Faces over all polytopes (after pruning).
   std::size_t lp_solves{0};        ///< Redundancy LPs solved.
   std::size_t ellipsoid_passes{0};   ///< FIRI: half-space passes over all polytopes.
@@ -152,10 +153,13 @@ class CorridorDecomposer {
   // Path samples and their times (route time [s] or arc length [m]).
   std::vector<Vec3> samples_;
   std::vector<double> times_;
-  // Obstacle voxels of the current box: grid of the voxel range, surface voxel
-  // centres, their representative points and ellipsoidal distances, active list.
-  std::vector<std::uint8_t> grid_;
-  std::vector<Vec3> surf_;  // surface voxel centres of the grid [cache_lo_, cache_hi_)
+  // Obstacle boxes of the current local box (runs of surface voxels along z), their
+  // representative points and ellipsoidal distances, active list.
+  // Occupancy and surface bits of the grid [cache_lo_, cache_hi_): col_words_ words of
+  // z bits per (x, y) column, columns in x-major order.
+  std::vector<std::uint64_t> occ_;
+  std::vector<std::uint64_t> surf_bits_;
+  std::size_t col_words_{1};
   Vec3i cache_lo_{Vec3i::Zero()}, cache_hi_{Vec3i::Zero()};
   bool cache_valid_{false};
   std::size_t ahead_from_{0};  // first path sample whose box the grid may also cover
