@@ -352,7 +352,7 @@ bool CorridorDecomposer<Map>::gatherObstacles(const Map& map, const Aabb& box) {
     // consecutive boxes overlap, and reading the map (cache misses in a 9 MB window)
     // is the dominant cost otherwise.
     Vec3i lo = need_lo, hi = need_hi;
-    const double budget = 3.0 * volume(need_lo, need_hi);
+    const double budget = 4.0 * volume(need_lo, need_hi);
     const Aabb window = map.window();
     for (std::size_t k = ahead_from_; k < samples_.size(); ++k) {
       const Vec3& p = samples_[k];
@@ -389,6 +389,12 @@ bool CorridorDecomposer<Map>::gatherObstacles(const Map& map, const Aabb& box) {
           const CellState st = row[k];
           if (st == CellState::kFree) dst[static_cast<std::size_t>(k) * W] &= ~bit;
         }
+      } else if (W == 1) {
+        // Branch-free and unit-stride: the compiler vectorises it (this loop reads the
+        // map, the largest cost of a polytope).
+        const unsigned shift = static_cast<unsigned>(z % 64);
+        for (int k = 0; k < count; ++k)
+          dst[k] |= static_cast<std::uint64_t>(row[k] == CellState::kOccupied) << shift;
       } else {
         for (int k = 0; k < count; ++k)
           if (row[k] == CellState::kOccupied) dst[static_cast<std::size_t>(k) * W] |= bit;
