@@ -513,6 +513,50 @@ TEST_P(Decomposer, ForestRoutesAreCoveredByOverlappingPolytopesClearOfEveryVoxel
   EXPECT_GE(cases, 6);
 }
 
+/// Fills *map (reset) as the demo does: 80 x 60 depth scans every 0.1 s along the
+/// route, level, facing along its velocity; the window centred on the route's middle.
+void scanAlongRoute(const ObstacleWorld& world, const Route& route, VoxelMap* map) {
+  *map = VoxelMap(forestMapParams());
+  ASSERT_TRUE(map->recenter(0.5 * (route.startPosition() + route.sample(route.duration()).p)));
+  DepthSensorParams sp;
+  sp.width = 80;
+  sp.height = 60;
+  DepthSensor sensor(sp);
+  DepthScan scan;
+  double yaw = 0.0;
+  for (double t = 0.0; t <= route.duration(); t += 0.1) {
+    const RouteSample r = route.sample(t);
+    if (r.v.head<2>().norm() > 1e-3) yaw = std::atan2(r.v.y(), r.v.x());
+    ASSERT_TRUE(sensor.scan(world, r.p, Quat(Eigen::AngleAxisd(yaw, Vec3::UnitZ())), &scan));
+    ASSERT_TRUE(map->insertPointCloud(scan.origin_W, scan.points_W));
+  }
+}
+
+TEST_P(Decomposer, CameraFilledForestRoutesAreCoveredByPolytopesClearOfEverySeenVoxel) {
+  // The benchmark's map: partly known (what the camera saw), the rest Unknown and, by
+  // default, free for the corridor; the clearance contract is about occupied voxels.
+  VoxelMap map(forestMapParams());
+  const CorridorOptions opt = methodOptions();
+  CorridorDecomposer<VoxelMap> dec(opt);
+  int cases = 0;
+  for (const int density : {499, 249, 149})
+    for (std::uint64_t seed = 1; seed <= 3; ++seed) {
+      ForestCase fc;
+      if (!makeForestRoute(density, seed, &map, &fc)) continue;
+      scanAlongRoute(fc.world, fc.route, &map);
+      Corridor c;
+      ASSERT_EQ(dec.decompose(fc.route, map, &c), Status::kOk) << dec.message();
+      expectRouteInside(c, fc.route);
+      const ContractReport rep = checkContract(c, map, opt, nullptr, 0.1, seed + 100);
+      ++cases;
+      std::printf("[ info ] %s camera map, forest %d seed %d: %zu polytopes, faces <= %d, min clearance %.3f m "
+                  "(%zu probes), min overlap radius %.3f m\n",
+                  std::string(toString(GetParam())).c_str(), density, static_cast<int>(seed), c.size(),
+                  rep.max_faces, rep.min_clearance, rep.probes, rep.min_overlap_radius);
+    }
+  EXPECT_GE(cases, 6);
+}
+
 // ---------------------------------------------------------------------------
 // Degenerate inputs
 

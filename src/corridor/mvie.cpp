@@ -104,7 +104,11 @@ bool solveMvie(const Vec3* a, const double* b, int n, const Vec3& d0, const Mat3
         J.head<3>() = -2.0 * s * ai;
         for (int p = 0; p < 6; ++p) J[3 + p] = -2.0 * w[kWRow[p]] * ai[kACol[p]];
         grad -= ig * J;
-        H.selfadjointView<Eigen::Lower>().rankUpdate(J, ig * ig);
+        const double ig2 = ig * ig;
+        for (int p = 0; p < 9; ++p) {
+          const double jp = ig2 * J[p];
+          for (int q = 0; q <= p; ++q) H(p, q) += jp * J[q];
+        }
         // - Hess(g) / g: -2 a a' / g on d, +2 (G'G) / g on l (G'G couples entries feeding
         // the same component of w).
         for (int p = 0; p < 3; ++p)
@@ -113,7 +117,7 @@ bool solveMvie(const Vec3* a, const double* b, int n, const Vec3& d0, const Mat3
           for (int q = 0; q <= p; ++q)
             if (kWRow[p] == kWRow[q]) H(3 + p, 3 + q) += 2.0 * ig * ai[kACol[p]] * ai[kACol[q]];
       }
-      const Eigen::LLT<Mat9> llt(H.selfadjointView<Eigen::Lower>());
+      const Eigen::LLT<Mat9, Eigen::Lower> llt(H);  // reads the lower triangle only
       if (llt.info() != Eigen::Success) break;
       const Vec9 dx = -llt.solve(grad);
       const double lambda2 = -grad.dot(dx);

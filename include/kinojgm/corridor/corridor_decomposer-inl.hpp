@@ -702,20 +702,16 @@ bool CorridorDecomposer<Map>::firiFaces(const Aabb& box, std::size_t segment, St
   const Vec3 mid = 0.5 * (p0 + p1);
   const double len = (p1 - p0).norm();
   const double a = std::max(0.5 * len, 1e-3);
-  const Vec3 u = len > 1e-12 ? Vec3((p1 - p0) / len) : Vec3::UnitX();
-  const Vec3 v = std::abs(u.z()) < 0.9 ? u.cross(Vec3::UnitZ()).normalized() : u.cross(Vec3::UnitX()).normalized();
-  const Vec3 w = u.cross(v);
-  Mat3 R;
-  R << u, v, w;
-  // A needle along the segment: its metric makes the first planes follow the segment.
-  const double r0 = std::max(0.25 * a, 1e-3);
-  Mat3 S = R * Vec3(a * a, r0 * r0, r0 * r0).asDiagonal() * R.transpose();
-  Mat3 L = S.llt().matrixL();
+  // The seed: the ball with the segment as its diameter (its metric is Euclidean, so
+  // the first planes face the nearest obstacles; a needle along the segment gave 3-7 %
+  // smaller polytopes in the benchmark and needed more Newton steps).
+  Mat3 L = a * Mat3::Identity();
   Vec3 d = mid;
   double prev_volume = 0.0;
   detail::MvieOptions mo;
   mo.max_newton = options_.mvie_max_newton;
-  mo.gap_tol = 1e-3;
+  // 1 % in volume: the ellipsoid only steers the next pass's planes.
+  mo.gap_tol = 1e-2;
   for (int pass = 0; pass < options_.firi_iterations; ++pass) {
     ++stats_.ellipsoid_passes;
     const Mat3 M = L * L.transpose();
