@@ -557,6 +557,60 @@ TEST_P(Decomposer, CameraFilledForestRoutesAreCoveredByPolytopesClearOfEverySeen
   EXPECT_GE(cases, 6);
 }
 
+TEST_P(Decomposer, ColumnsTallerThanOneGridWordKeepTheContract) {
+  // 0.05 m voxels and a local box spanning the whole 4 m z range: the grid's z columns
+  // need two 64-bit words, and vertical runs of occupied voxels cross the word seam.
+  VoxelMapParams mp = smallMapParams();
+  mp.resolution = 0.05;
+  mp.window_size = Vec3(4.0, 4.0, 4.0);
+  VoxelMap map(mp);
+  const Vec3i o = map.windowOrigin(), n = map.windowCells();
+  for (int z = 0; z < n.z(); ++z)
+    for (int y = 0; y < n.y(); ++y)
+      for (int x = 0; x < n.x(); ++x) ASSERT_TRUE(map.setState(o + Vec3i(x, y, z), CellState::kFree));
+  Rng rng(21);
+  const std::vector<Vec3> path = {Vec3(-1.5, -0.2, 2.0), Vec3(0.0, 0.1, 2.1), Vec3(1.5, -0.1, 1.9)};
+  auto nearPath = [&](const Vec3& c) {
+    for (std::size_t k = 0; k + 1 < path.size(); ++k)
+      if (detail::pointSegmentDistance(c, path[k], path[k + 1]) < 0.25) return true;
+    return false;
+  };
+  for (int k = 0; k < 40; ++k) {  // vertical poles of random height, and loose voxels
+    const int x = static_cast<int>(rng.uniformIndex(static_cast<std::uint64_t>(n.x())));
+    const int y = static_cast<int>(rng.uniformIndex(static_cast<std::uint64_t>(n.y())));
+    const int z0 = static_cast<int>(rng.uniformIndex(40)), z1 = z0 + 20 + static_cast<int>(rng.uniformIndex(60));
+    for (int z = z0; z < std::min(z1, n.z()); ++z) {
+      const Vec3i idx = o + Vec3i(x, y, z);
+      if (!nearPath(map.toCenter(idx))) {
+        ASSERT_TRUE(map.setState(idx, CellState::kOccupied));
+      }
+    }
+  }
+  for (int k = 0; k < 3000; ++k) {
+    const Vec3i idx = o + Vec3i(static_cast<int>(rng.uniformIndex(static_cast<std::uint64_t>(n.x()))),
+                                static_cast<int>(rng.uniformIndex(static_cast<std::uint64_t>(n.y()))),
+                                static_cast<int>(rng.uniformIndex(static_cast<std::uint64_t>(n.z()))));
+    if (!nearPath(map.toCenter(idx))) {
+      ASSERT_TRUE(map.setState(idx, CellState::kOccupied));
+    }
+  }
+  CorridorOptions opt = methodOptions();
+  opt.margin = 0.1;
+  opt.box_half_size = Vec3(0.6, 0.6, 2.0);
+  for (const bool uio : {false, true}) {
+    opt.unknown_is_obstacle = uio;
+    CorridorDecomposer<VoxelMap> dec(opt);
+    Corridor c;
+    ASSERT_EQ(dec.decompose(path, map, &c), Status::kOk) << dec.message();
+    EXPECT_GT(dec.stats().obstacle_boxes, 0u);
+    EXPECT_LT(dec.stats().obstacle_boxes, dec.stats().obstacle_voxels);  // the poles became runs
+    const ContractReport rep = checkContract(c, map, opt, nullptr, 0.04, 22);
+    std::printf("[ info ] %s two-word columns: %zu polytopes, %zu boxes from %zu voxels, min clearance %.3f m\n",
+                std::string(toString(GetParam())).c_str(), c.size(), dec.stats().obstacle_boxes,
+                dec.stats().obstacle_voxels, rep.min_clearance);
+  }
+}
+
 // ---------------------------------------------------------------------------
 // Degenerate inputs
 
