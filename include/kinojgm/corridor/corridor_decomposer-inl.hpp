@@ -703,7 +703,7 @@ bool CorridorDecomposer<Map>::firiFaces(const Aabb& box, std::size_t segment, St
   const double len = (p1 - p0).norm();
   const double a = std::max(0.5 * len, 1e-3);
   // The seed: the ball with the segment as its diameter (its metric is Euclidean, so
-  // the first planes face the nearest obstacles; a needle along the segment gave 3-7 %
+  // the first planes face the nearest obstacles; a needle along the segment gave 3-4 %
   // smaller polytopes in the benchmark and needed more Newton steps).
   Mat3 L = a * Mat3::Identity();
   Vec3 d = mid;

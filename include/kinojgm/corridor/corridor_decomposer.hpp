@@ -42,24 +42,36 @@ struct CorridorStats {
 ///
 /// The path is sampled every `sample_spacing` and cut into straight segments (chords)
 /// of at most `max_segment_length` that follow the samples within
-/// `max_chord_deviation`. Around each chord (Liu et al. 2017, Sec. III, `kLiu`):
+/// `max_chord_deviation`. Around each chord:
 ///  1. the local box: the chord's bounding box grown by `box_half_size`, clipped to
 ///     the map's window;
 ///  2. the obstacles: every voxel whose cube comes within `margin` of the box and is
 ///     Occupied (or Unknown, with unknown_is_obstacle), reduced to the surface voxels
 ///     (a face neighbour not an obstacle) - a line from free space into an obstacle
-///     touches a surface voxel first, so clearing the surface clears the interior;
-///  3. the ellipsoid (Liu's FindEllipsoid): semi-axis |chord| / 2 along it, the second
-///     axis shrunk until the nearest obstacle point lies on it, then the third;
-///  4. the faces (Liu's FindPolyhedron): repeatedly, the obstacle nearest in the
-///     ellipsoid's metric gives the plane tangent to the scaled ellipsoid at it; the
-///     plane is then moved onto the voxel's cube grown by `margin` (its support
-///     function, n'c - h|n|_1 - margin for a cube of half-edge h at c), and every
-///     obstacle beyond it is dropped. If the plane would cut the chord (or pass within
-///     overlap_radius of it), the plane through the closest points of the chord and
-///     the cube is used instead; if even that one is closer than margin +
-///     overlap_radius, the segment is infeasible;
-///  5. redundant faces are removed (a witness point on the face strictly inside the
+///     touches a surface voxel first, so clearing the surface clears the interior -
+///     and each run of surface voxels along z merged into one box (the union of
+///     their cubes, so nothing is lost);
+///  3. the faces, by `method`:
+///     - `kLiu` (Liu et al. 2017, Sec. III): the ellipsoid (FindEllipsoid: semi-axis
+///       |chord| / 2 along it, the second axis shrunk until the nearest obstacle
+///       point lies on it, then the third), then (FindPolyhedron) repeatedly the
+///       obstacle nearest in the ellipsoid's metric gives the plane tangent to the
+///       scaled ellipsoid at its point nearest the chord;
+///     - `kFiri` (Wang et al. 2022, Sec. V): from the ball with the chord as its
+///       diameter, up to `firi_iterations` passes of the same greedy separation, each
+///       plane tangent to the ellipsoid's level set at the box's point nearest in its
+///       metric, each pass after the first around the maximum-volume ellipsoid
+///       inscribed in the previous pass's polytope (detail/mvie.hpp, a log-barrier
+///       Newton method), stopping early once that ellipsoid grows by less than
+///       `firi_volume_tolerance`;
+///     in both, the plane is moved onto the obstacle box grown by `margin` (its
+///     support function, n'c - |n|'e - margin for a box of half-extents e at c), and
+///     every obstacle beyond it is dropped. If the plane would cut the chord (or pass
+///     within overlap_radius of it), the plane through the closest points of the
+///     chord and the box is used instead (FIRI's restrictive inflation: the seed
+///     stays inside); if even that one is closer than margin + overlap_radius, the
+///     segment is infeasible;
+///  4. redundant faces are removed (a witness point on the face strictly inside the
 ///     others keeps it; otherwise a 3-variable LP decides).
 /// The cube treatment makes the guarantee exact: every point of a polytope lies at
 /// least `margin` from every point of every occupied voxel's cube (tests check it by
@@ -82,14 +94,17 @@ struct CorridorStats {
 /// covering [0, out->coveredUntil()]). message() says why. On a failure other than
 /// those two, *out is left empty.
 ///
-/// Cost: O(voxels in the box + surface voxels x faces) per polytope. The map is read
-/// by rows into one grid that also covers the boxes of the path ahead (up to three
-/// times one box's volume), reused while the next boxes fit in it. Measured
-/// (docs/BENCHMARKS.md): about 90 us of CPU per polytope, 11 faces, 6.2 m^3, in a
-/// 499-trunk forest on a loaded 2-core VM. Buffers are reserved at construction and
-/// reused; after a first call (warm-up) with a path of the same size, a call
-/// allocates nothing (the output polytopes reuse their storage when their face counts
-/// repeat). Not thread-safe; one decomposer per thread.
+/// Cost: O(voxels in the box + obstacle boxes x faces) per polytope (FIRI: times its
+/// passes, plus 20 - 40 Newton steps of 9 unknowns per inscribed ellipsoid). The map is
+/// read by rows into one bit grid (64-bit z columns) that also covers the boxes of the
+/// path ahead (up to four times one box's volume), reused while the next boxes fit in
+/// it; reading it is the largest cost. Measured on a camera-filled map
+/// (docs/BENCHMARKS.md, corridor section), 499 trunks, CPU medians on a loaded 2-core
+/// VM: Liu 27 us, 8.1 faces, 6.4 m^3 per polytope; FIRI 64 us, 7.9 faces, 7.0 m^3
+/// (at 249 and 149 trunks: Liu 33 - 34 us, FIRI 58 - 64 us). Buffers are reserved at
+/// construction and reused; after a first call (warm-up) with a path of the same size,
+/// a call allocates nothing (the output polytopes reuse their storage when their face
+/// counts repeat). Not thread-safe; one decomposer per thread.
 template <class Map>
 class CorridorDecomposer {
  public:

@@ -80,8 +80,7 @@ struct CorridorOptions {
   /// FIRI only: most half-space passes per polytope, >= 1 (each pass after the first
   /// follows a maximum-volume inscribed ellipsoid, so 1 is a single pass around the
   /// seed ball). 2 by measurement (docs/BENCHMARKS.md): in the camera-map benchmark,
-  /// 3, 4 or 8 passes change the mean volume by less than 0.1 % and cost 1.5 - 3x the
-  /// time.
+  /// 3 or 4 passes changed the mean volume by -0.3 to +0.04 % at 1.4 - 1.7x the time.
   int firi_iterations{2};
   /// FIRI only: the passes stop once the inscribed ellipsoid's volume grew by less
   /// than this fraction over the previous one, >= 0.
