@@ -159,6 +159,37 @@ TEST(Mvie, NoInscribedPerturbationOfTheSolutionOfARandomPolytopeIsLarger) {
   }
 }
 
+TEST(Mvie, FirisLooseSettingsGetWithinTheirGapOfTheTightSolution) {
+  // What CorridorDecomposer's FIRI asks for: a 1e-2 log-det gap, t0 = 4 nu, mu = 30.
+  detail::MvieOptions loose;
+  loose.gap_tol = 1e-2;
+  loose.mu = 30.0;
+  loose.t0_factor = 4.0;
+  loose.max_newton = 60;
+  Rng rng(17);
+  for (int trial = 0; trial < 30; ++trial) {
+    Faces f;
+    const int n = 6 + static_cast<int>(rng.uniformIndex(14));
+    for (int i = 0; i < n; ++i) {
+      const Vec3 a(rng.normal(), rng.normal(), rng.normal());
+      f.add(a, a.norm() * rng.uniform(0.3, 2.0));
+    }
+    for (int j = 0; j < 3; ++j) {
+      f.add(Vec3::Unit(j), 3.0);
+      f.add(-Vec3::Unit(j), 3.0);
+    }
+    const detail::MvieResult tight = solveFrom(f, Vec3::Zero(), 0.01);
+    detail::MvieResult r;
+    ASSERT_TRUE(detail::solveMvie(f.a.data(), f.b.data(), f.size(), Vec3::Zero(), 0.01 * Mat3::Identity(), loose, &r));
+    EXPECT_TRUE(r.converged) << "trial " << trial;
+    EXPECT_LE(r.newton, 40) << "trial " << trial;
+    expectInscribed(f, r.d, r.L);
+    const double ratio = detail::ellipsoidVolume(r.L) / detail::ellipsoidVolume(tight.L);
+    EXPECT_LE(ratio, 1.0 + 1e-6) << "trial " << trial;
+    EXPECT_GE(ratio, std::exp(-1e-2)) << "trial " << trial;  // the log-det gap bound
+  }
+}
+
 TEST(Mvie, AnIterationBoundStillGivesAnInscribedEllipsoidAndBadStartsAreRefused) {
   const Faces f = boxFaces(Vec3(0, 0, 0), Vec3(4, 1, 1));
   detail::MvieOptions opt;

@@ -74,12 +74,13 @@ double inscribedScale(const Vec3* a, const double* b, int n, const Vec3& d, cons
 
 bool solveMvie(const Vec3* a, const double* b, int n, const Vec3& d0, const Mat3& L0, const MvieOptions& opt,
                MvieResult* out) {
-  if (out == nullptr || n < 0 || n > kMvieMaxFaces || opt.max_newton < 1 || !(opt.gap_tol > 0.0) || !(opt.mu > 1.0))
+  if (out == nullptr || n < 0 || n > kMvieMaxFaces || opt.max_newton < 1 || !(opt.gap_tol > 0.0) || !(opt.mu > 1.0) ||
+      !(opt.t0_factor > 0.0))
     return false;
   Vec9 x = pack(d0, L0);
   if (!x.allFinite()) return false;
   const double nu = 2.0 * n + 3.0;  // SOC barriers (2 each) and the three logs of the diagonal
-  double t = nu;
+  double t = opt.t0_factor * nu;
   if (!std::isfinite(objective(a, b, n, x, t))) return false;
   int newton = 0;
   bool converged = false;

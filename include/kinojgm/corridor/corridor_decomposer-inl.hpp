@@ -710,8 +710,11 @@ bool CorridorDecomposer<Map>::firiFaces(const Aabb& box, std::size_t segment, St
   double prev_volume = 0.0;
   detail::MvieOptions mo;
   mo.max_newton = options_.mvie_max_newton;
-  // 1 % in volume: the ellipsoid only steers the next pass's planes.
+  // 1 % in volume: the ellipsoid only steers the next pass's planes. Long steps in t
+  // (measured: the fewest Newton steps for this gap).
   mo.gap_tol = 1e-2;
+  mo.mu = 30.0;
+  mo.t0_factor = 4.0;
   for (int pass = 0; pass < options_.firi_iterations; ++pass) {
     ++stats_.ellipsoid_passes;
     const Mat3 M = L * L.transpose();

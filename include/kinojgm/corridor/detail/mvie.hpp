@@ -12,9 +12,9 @@
 /// is then convex in the 9 numbers (d, L), and is solved by a log-barrier path
 /// following method with Newton steps (Boyd & Vandenberghe, Convex Optimization,
 /// Sec. 11.3): minimise t (-log det L) - sum_i log((b_i - a_i'd)^2 - |L'a_i|^2) for
-/// t = nu, mu nu, mu^2 nu, ... (nu = 2 n, the barrier's parameter) until nu / t, a
-/// bound on the gap in log det L (hence on the relative volume error), is below the
-/// tolerance. Every iterate is strictly inside: the result is always an inscribed
+/// t = t0 nu, mu t0 nu, mu^2 t0 nu, ... (nu = 2 n + 3, bounding the barrier's
+/// parameter) until nu / t, a bound on the gap in log det L (hence on the relative
+/// volume error), is below the tolerance. Every iterate is strictly inside: the result is always an inscribed
 /// ellipsoid, whatever the iteration bound stopped.
 
 #include "kinojgm/core/types.hpp"
@@ -29,7 +29,12 @@ inline constexpr int kMvieMaxFaces = 96;
 struct MvieOptions {
   int max_newton{80};       ///< Most Newton steps over all barrier stages, >= 1.
   double gap_tol{1e-3};     ///< Stop when the log-det gap bound nu / t is below this, > 0.
-  double mu{12.0};          ///< Factor of t between stages, > 1.
+  /// Factor of t between stages, > 1. (FIRI uses 30 with t0_factor 4 and a 1e-2 gap:
+  /// the fewest Newton steps on the benchmark's polytopes, 17.8 per polytope against
+  /// 22.7 with these defaults; for tight gaps such long steps between stages can need
+  /// many more Newton steps.)
+  double mu{12.0};
+  double t0_factor{1.0};    ///< First t = t0_factor * nu, > 0.
   double newton_tol{1e-7};  ///< A stage ends when half the squared Newton decrement is below this.
 };
 
