@@ -68,6 +68,7 @@ CorridorDecomposer<Map>::CorridorDecomposer(const CorridorOptions& options) : op
   samples_.reserve(4096);
   times_.reserve(4096);
   occ_.reserve(1u << 14);
+  runs_.reserve(1u << 14);
   surf_bits_.reserve(1u << 14);
   obs_c_.reserve(8192);
   obs_e_.reserve(8192);
@@ -424,6 +425,25 @@ bool CorridorDecomposer<Map>::gatherObstacles(const Map& map, const Aabb& box) {
           surf_bits_[c + w] = o & ~inner;
         }
       }
+    // The runs of surface voxels along z (split at word seams), once per grid: the
+    // boxes of the next polytopes are cut from this list.
+    runs_.clear();
+    for (std::size_t y = 0; y < ny; ++y)
+      for (std::size_t x = 0; x < nx; ++x) {
+        const std::size_t c = (y * nx + x) * W;
+        for (std::size_t w = 0; w < W; ++w) {
+          std::uint64_t bits = surf_bits_[c + w];
+          while (bits) {
+            const int start = __builtin_ctzll(bits);
+            const std::uint64_t shifted = bits >> start;
+            const int len = ~shifted == 0 ? 64 - start : __builtin_ctzll(~shifted);
+            const int z0 = lo.z() + static_cast<int>(64 * w) + start;
+            runs_.push_back(Run{lo.x() + static_cast<int>(x), lo.y() + static_cast<int>(y), z0, z0 + len});
+            if (start + len >= 64) break;
+            bits &= ~std::uint64_t{0} << (start + len);
+          }
+        }
+      }
     cache_lo_ = lo;
     cache_hi_ = hi;
     cache_valid_ = true;
@@ -446,36 +466,19 @@ bool CorridorDecomposer<Map>::gatherObstacles(const Map& map, const Aabb& box) {
     ilo[j] = std::max(i0, cache_lo_[j]);
     ihi[j] = std::min(i1, cache_hi_[j] - 1);
   }
-  const std::size_t W = col_words_;
-  const std::size_t nx = static_cast<std::size_t>(cache_hi_.x() - cache_lo_.x());
   std::size_t voxels = 0;
   if ((ilo.array() <= ihi.array()).all()) {
-    const int z0 = ilo.z() - cache_lo_.z(), z1 = ihi.z() - cache_lo_.z();  // bits [z0, z1]
-    for (int y = ilo.y(); y <= ihi.y(); ++y)
-      for (int x = ilo.x(); x <= ihi.x(); ++x) {
-        const std::size_t c =
-            (static_cast<std::size_t>(y - cache_lo_.y()) * nx + static_cast<std::size_t>(x - cache_lo_.x())) * W;
-        for (std::size_t w = 0; w < W; ++w) {
-          const int base = static_cast<int>(64 * w);
-          if (base > z1 || base + 63 < z0) continue;
-          std::uint64_t bits = surf_bits_[c + w];
-          if (!bits) continue;
-          // Keep bits z0 - base .. z1 - base.
-          if (z0 > base) bits &= ~std::uint64_t{0} << (z0 - base);
-          if (z1 - base < 63) bits &= ~(~std::uint64_t{0} << (z1 - base + 1));
-          while (bits) {
-            const int start = __builtin_ctzll(bits);
-            const std::uint64_t shifted = bits >> start;
-            const int len = ~shifted == 0 ? 64 - start : __builtin_ctzll(~shifted);
-            const double zlo = (cache_lo_.z() + base + start) * res;
-            obs_c_.emplace_back((x + 0.5) * res, (y + 0.5) * res, zlo + 0.5 * len * res);
-            obs_e_.emplace_back(h, h, 0.5 * len * res);
-            voxels += static_cast<std::size_t>(len);
-            if (start + len >= 64) break;
-            bits &= ~std::uint64_t{0} << (start + len);
-          }
-        }
-      }
+    for (const Run& r : runs_) {
+      if (r.x < ilo.x() || r.x > ihi.x() || r.y < ilo.y() || r.y > ihi.y() || r.z1 <= ilo.z() || r.z0 > ihi.z())
+        continue;
+      // Clipped to the box's z range: the voxels cut off are beyond it by more than the
+      // margin, which its faces keep.
+      const int z0 = std::max(r.z0, ilo.z()), z1 = std::min(r.z1, ihi.z() + 1);
+      const double half_len = 0.5 * (z1 - z0) * res;
+      obs_c_.emplace_back((r.x + 0.5) * res, (r.y + 0.5) * res, z0 * res + half_len);
+      obs_e_.emplace_back(h, h, half_len);
+      voxels += static_cast<std::size_t>(z1 - z0);
+    }
   }
   stats_.obstacle_voxels += voxels;
   stats_.obstacle_boxes += obs_c_.size();

@@ -175,6 +175,10 @@ class CorridorDecomposer {
   std::vector<std::uint64_t> occ_;
   std::vector<std::uint64_t> surf_bits_;
   std::size_t col_words_{1};
+  struct Run {  // surface voxels (x, y, z) for z in [z0, z1), global indices
+    int x, y, z0, z1;
+  };
+  std::vector<Run> runs_;
   Vec3i cache_lo_{Vec3i::Zero()}, cache_hi_{Vec3i::Zero()};
   bool cache_valid_{false};
   std::size_t ahead_from_{0};  // first path sample whose box the grid may also cover
