@@ -100,8 +100,8 @@ struct CorridorStats {
 /// path ahead (up to four times one box's volume), reused while the next boxes fit in
 /// it; reading it is the largest cost. Measured on a camera-filled map
 /// (docs/BENCHMARKS.md, corridor section), 499 trunks, CPU medians on a loaded 2-core
-/// VM: Liu 27 us, 8.1 faces, 6.4 m^3 per polytope; FIRI 64 us, 7.9 faces, 7.0 m^3
-/// (at 249 and 149 trunks: Liu 33 - 34 us, FIRI 58 - 64 us). Buffers are reserved at
+/// VM: Liu 27 - 31 us, 8.1 faces, 6.4 m^3 per polytope; FIRI 63 us, 8.0 faces, 7.0 m^3
+/// (at 249 and 149 trunks: Liu 33 - 40 us, FIRI 57 - 66 us). Buffers are reserved at
 /// construction and reused; after a first call (warm-up) with a path of the same size,
 /// a call allocates nothing (the output polytopes reuse their storage when their face
 /// counts repeat). Not thread-safe; one decomposer per thread.
