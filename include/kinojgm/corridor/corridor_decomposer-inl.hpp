@@ -1,6 +1,7 @@
 #pragma once
 // Implementation of CorridorDecomposer (see corridor_decomposer.hpp).
 
+#include <Eigen/Cholesky>
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -9,6 +10,7 @@
 #include <utility>
 
 #include "kinojgm/core/timing.hpp"
+#include "kinojgm/corridor/detail/mvie.hpp"
 #include "kinojgm/corridor/detail/small_lp.hpp"
 #include "kinojgm/map/occupancy.hpp"
 #include "kinojgm/map/voxel_map_params.hpp"
@@ -65,9 +67,11 @@ CorridorDecomposer<Map>::CorridorDecomposer(const CorridorOptions& options) : op
   if (!c) throw std::invalid_argument(c.message());
   samples_.reserve(4096);
   times_.reserve(4096);
-  grid_.reserve(1u << 16);
+  occ_.reserve(1u << 14);
+  runs_.reserve(1u << 14);
+  surf_bits_.reserve(1u << 14);
   obs_c_.reserve(8192);
-  surf_.reserve(16384);
+  obs_e_.reserve(8192);
   obs_q_.reserve(8192);
   obs_d_.reserve(8192);
   active_.reserve(8192);
@@ -349,7 +353,7 @@ bool CorridorDecomposer<Map>::gatherObstacles(const Map& map, const Aabb& box) {
     // consecutive boxes overlap, and reading the map (cache misses in a 9 MB window)
     // is the dominant cost otherwise.
     Vec3i lo = need_lo, hi = need_hi;
-    const double budget = 3.0 * volume(need_lo, need_hi);
+    const double budget = 4.0 * volume(need_lo, need_hi);
     const Aabb window = map.window();
     for (std::size_t k = ahead_from_; k < samples_.size(); ++k) {
       const Vec3& p = samples_[k];
@@ -361,56 +365,123 @@ bool CorridorDecomposer<Map>::gatherObstacles(const Map& map, const Aabb& box) {
       lo = ulo;
       hi = uhi;
     }
+    // The grid: one bit per voxel, a column of ceil(nz / 64) words per (x, y), so that
+    // the surface test and the runs along z are word operations.
     const Vec3i dims = hi - lo;
     const std::size_t nx = static_cast<std::size_t>(dims.x()), ny = static_cast<std::size_t>(dims.y()),
                       nz = static_cast<std::size_t>(dims.z());
+    const std::size_t W = (nz + 63) / 64;
+    col_words_ = W;
     const bool uio = options_.unknown_is_obstacle;
-    // Out of the window: unknown.
-    grid_.assign(nx * ny * nz, static_cast<std::uint8_t>(uio));
+    // Out of the window: unknown (obstacle iff unknown_is_obstacle).
+    const std::uint64_t all = ~std::uint64_t{0};
+    occ_.assign(nx * ny * W, uio ? all : 0);
+    if (uio && nz % 64 != 0)
+      for (std::size_t c = 0; c < nx * ny; ++c) occ_[c * W + W - 1] = all >> (64 - nz % 64);
     map.forEachVoxelRow(lo, hi, [&](const Vec3i& first, int count, const auto& row) {
-      std::uint8_t* dst =
-          grid_.data() +
-          (static_cast<std::size_t>(first.z() - lo.z()) * ny + static_cast<std::size_t>(first.y() - lo.y())) * nx +
-          static_cast<std::size_t>(first.x() - lo.x());
+      const std::size_t z = static_cast<std::size_t>(first.z() - lo.z());
+      const std::size_t word = z / 64;
+      const std::uint64_t bit = std::uint64_t{1} << (z % 64);
+      std::uint64_t* dst = occ_.data() +
+                           ((static_cast<std::size_t>(first.y() - lo.y())) * nx +
+                            static_cast<std::size_t>(first.x() - lo.x())) * W + word;
       if (uio) {
         for (int k = 0; k < count; ++k) {
-          const CellState s = row[k];
-          dst[k] = static_cast<std::uint8_t>(s == CellState::kOccupied || s == CellState::kUnknown);
+          const CellState st = row[k];
+          if (st == CellState::kFree) dst[static_cast<std::size_t>(k) * W] &= ~bit;
         }
+      } else if (W == 1) {
+        // Branch-free and unit-stride: the compiler vectorises it (this loop reads the
+        // map, the largest cost of a polytope).
+        const unsigned shift = static_cast<unsigned>(z % 64);
+        for (int k = 0; k < count; ++k)
+          dst[k] |= static_cast<std::uint64_t>(row[k] == CellState::kOccupied) << shift;
       } else {
-        for (int k = 0; k < count; ++k) dst[k] = static_cast<std::uint8_t>(row[k] == CellState::kOccupied);
+        for (int k = 0; k < count; ++k)
+          if (row[k] == CellState::kOccupied) dst[static_cast<std::size_t>(k) * W] |= bit;
       }
     });
     stats_.voxels_read += nx * ny * nz;
-    surf_.clear();
-    for (std::size_t z = 0; z < nz; ++z)
-      for (std::size_t y = 0; y < ny; ++y) {
-        const std::size_t row = (z * ny + y) * nx;
-        for (std::size_t x = 0; x < nx; ++x) {
-          const std::size_t i = row + x;
-          if (!grid_[i]) continue;
-          // Surface voxel: a face neighbour that is not an obstacle (the grid's rim
-          // counts as surface: those voxels may border anything).
-          const bool surface = x == 0 || y == 0 || z == 0 || x + 1 == nx || y + 1 == ny || z + 1 == nz ||
-                               !grid_[i - 1] || !grid_[i + 1] || !grid_[i - nx] || !grid_[i + nx] ||
-                               !grid_[i - nx * ny] || !grid_[i + nx * ny];
-          if (!surface) continue;
-          surf_.emplace_back((lo.x() + static_cast<double>(x) + 0.5) * res,
-                             (lo.y() + static_cast<double>(y) + 0.5) * res,
-                             (lo.z() + static_cast<double>(z) + 0.5) * res);
+    // Surface voxels: an obstacle with a face neighbour that is not one (the grid's
+    // rim counts as surface: those voxels may border anything).
+    surf_bits_.assign(nx * ny * W, 0);
+    for (std::size_t y = 0; y < ny; ++y)
+      for (std::size_t x = 0; x < nx; ++x) {
+        const std::size_t c = (y * nx + x) * W;
+        const bool rim = x == 0 || y == 0 || x + 1 == nx || y + 1 == ny;
+        for (std::size_t w = 0; w < W; ++w) {
+          const std::uint64_t o = occ_[c + w];
+          if (!o) continue;
+          if (rim) {
+            surf_bits_[c + w] = o;
+            continue;
+          }
+          // Neighbours above and below (bit z + 1 and z - 1), across words; nothing
+          // beyond the grid's z range.
+          const std::uint64_t up = (o >> 1) | (w + 1 < W ? occ_[c + w + 1] << 63 : 0);
+          const std::uint64_t down = (o << 1) | (w > 0 ? occ_[c + w - 1] >> 63 : 0);
+          const std::uint64_t inner =
+              up & down & occ_[c + w - W] & occ_[c + w + W] & occ_[c + w - nx * W] & occ_[c + w + nx * W];
+          surf_bits_[c + w] = o & ~inner;
+        }
+      }
+    // The runs of surface voxels along z (split at word seams), once per grid: the
+    // boxes of the next polytopes are cut from this list.
+    runs_.clear();
+    for (std::size_t y = 0; y < ny; ++y)
+      for (std::size_t x = 0; x < nx; ++x) {
+        const std::size_t c = (y * nx + x) * W;
+        for (std::size_t w = 0; w < W; ++w) {
+          std::uint64_t bits = surf_bits_[c + w];
+          while (bits) {
+            const int start = __builtin_ctzll(bits);
+            const std::uint64_t shifted = bits >> start;
+            const int len = ~shifted == 0 ? 64 - start : __builtin_ctzll(~shifted);
+            const int z0 = lo.z() + static_cast<int>(64 * w) + start;
+            runs_.push_back(Run{lo.x() + static_cast<int>(x), lo.y() + static_cast<int>(y), z0, z0 + len});
+            if (start + len >= 64) break;
+            bits &= ~std::uint64_t{0} << (start + len);
+          }
         }
       }
     cache_lo_ = lo;
     cache_hi_ = hi;
     cache_valid_ = true;
   }
-  // The surface voxels whose grown cubes reach into the box (the others are kept
-  // margin away by the box faces).
+  // The surface voxels whose grown cubes reach into the box (centre strictly within
+  // h + margin of it; the others are kept margin away by the box faces), merged into
+  // boxes along z: each run of consecutive surface voxels of a column is one box, the
+  // union of their cubes.
   obs_c_.clear();
+  obs_e_.clear();
   const Vec3 bmin = box.min - Vec3::Constant(h + m), bmax = box.max + Vec3::Constant(h + m);
-  for (const Vec3& c : surf_)
-    if ((c.array() > bmin.array()).all() && (c.array() < bmax.array()).all()) obs_c_.push_back(c);
-  stats_.obstacle_voxels += obs_c_.size();
+  Vec3i ilo, ihi;  // voxel index range (inclusive) of the centres strictly inside
+  for (int j = 0; j < 3; ++j) {
+    int i0 = static_cast<int>(std::floor(bmin[j] / res - 0.5));
+    while ((i0 + 0.5) * res <= bmin[j]) ++i0;
+    while ((i0 - 0.5) * res > bmin[j]) --i0;
+    int i1 = static_cast<int>(std::ceil(bmax[j] / res - 0.5));
+    while ((i1 + 0.5) * res >= bmax[j]) --i1;
+    while ((i1 + 1.5) * res < bmax[j]) ++i1;
+    ilo[j] = std::max(i0, cache_lo_[j]);
+    ihi[j] = std::min(i1, cache_hi_[j] - 1);
+  }
+  std::size_t voxels = 0;
+  if ((ilo.array() <= ihi.array()).all()) {
+    for (const Run& r : runs_) {
+      if (r.x < ilo.x() || r.x > ihi.x() || r.y < ilo.y() || r.y > ihi.y() || r.z1 <= ilo.z() || r.z0 > ihi.z())
+        continue;
+      // Clipped to the box's z range: the voxels cut off are beyond it by more than the
+      // margin, which its faces keep.
+      const int z0 = std::max(r.z0, ilo.z()), z1 = std::min(r.z1, ihi.z() + 1);
+      const double half_len = 0.5 * (z1 - z0) * res;
+      obs_c_.emplace_back((r.x + 0.5) * res, (r.y + 0.5) * res, z0 * res + half_len);
+      obs_e_.emplace_back(h, h, half_len);
+      voxels += static_cast<std::size_t>(z1 - z0);
+    }
+  }
+  stats_.obstacle_voxels += voxels;
+  stats_.obstacle_boxes += obs_c_.size();
   return true;
 }
 
@@ -464,42 +535,7 @@ void CorridorDecomposer<Map>::fitEllipsoid(const Vec3& p0, const Vec3& p1) {
 }
 
 template <class Map>
-bool CorridorDecomposer<Map>::buildInBox(const Map& map, const Vec3& p0, const Vec3& p1, const Aabb& box,
-                                         Status* status, std::size_t segment) {
-  *status = Status::kOk;
-  seg0_ = p0;
-  seg1_ = p1;
-  const double h = 0.5 * res_, m = options_.margin, eps = options_.overlap_radius;
-  gatherObstacles(map, box);
-  // Representative obstacle points: the cube's point nearest the segment point nearest
-  // its centre, moved towards the segment by the margin (a point of the grown cube).
-  obs_q_.clear();
-  for (const Vec3& c : obs_c_) {
-    const Vec3 ab = p1 - p0;
-    const double l2 = ab.squaredNorm();
-    const double t = l2 > 0.0 ? std::clamp((c - p0).dot(ab) / l2, 0.0, 1.0) : 0.0;
-    const Vec3 s = p0 + t * ab;
-    const Vec3 q = s.cwiseMax(c - Vec3::Constant(h)).cwiseMin(c + Vec3::Constant(h));
-    const Vec3 dq = s - q;
-    const double dist = dq.norm();
-    if (dist < m + eps || !(dist > 1e-12)) {
-      *status = fail(Status::kInfeasible, "CorridorDecomposer: segment " + std::to_string(segment) +
-                                              " passes within margin + overlap_radius of an obstacle voxel");
-      return true;
-    }
-    obs_q_.push_back(q + dq * (m / dist));
-  }
-  fitEllipsoid(p0, p1);
-  const Mat3& R = ell_R_;
-  const Vec3 inv2 = ell_axes_.cwiseAbs2().cwiseInverse();
-  obs_d_.resize(obs_q_.size());
-  active_.clear();
-  for (std::size_t k = 0; k < obs_q_.size(); ++k) {
-    const Vec3 l = R.transpose() * (obs_q_[k] - ell_d_);
-    obs_d_[k] = l.cwiseAbs2().dot(inv2);
-    active_.push_back(static_cast<int>(k));
-  }
-  // The local box.
+void CorridorDecomposer<Map>::resetToBox(const Aabb& box) {
   num_faces_ = 0;
   for (int j = 0; j < 3; ++j) {
     Face hiF, loF;
@@ -514,9 +550,79 @@ bool CorridorDecomposer<Map>::buildInBox(const Map& map, const Vec3& p0, const V
     faces_[static_cast<std::size_t>(num_faces_++)] = hiF;
     faces_[static_cast<std::size_t>(num_faces_++)] = loF;
   }
+}
+
+template <class Map>
+bool CorridorDecomposer<Map>::buildInBox(const Map& map, const Vec3& p0, const Vec3& p1, const Aabb& box,
+                                         Status* status, std::size_t segment) {
+  *status = Status::kOk;
+  seg0_ = p0;
+  seg1_ = p1;
+  gatherObstacles(map, box);
+  if (!representativePoints(segment, status)) return true;
+  const bool fits = options_.method == CorridorMethod::kFiri ? firiFaces(box, segment, status)
+                                                               : liuFaces(box, segment, status);
+  if (!fits) return false;
+  if (*status != Status::kOk) return true;
+  return pruneRedundant() <= options_.max_faces;
+}
+
+template <class Map>
+bool CorridorDecomposer<Map>::representativePoints(std::size_t segment, Status* status) {
+  const double m = options_.margin, eps = options_.overlap_radius;
+  const Vec3 p0 = seg0_, p1 = seg1_;
+  // Representative obstacle points: the box's point nearest the segment (alternating
+  // projections between the two), moved towards the segment by the margin (a point
+  // of the grown box).
+  obs_q_.clear();
+  const Vec3 ab = p1 - p0;
+  const double l2 = ab.squaredNorm();
+  for (std::size_t k = 0; k < obs_c_.size(); ++k) {
+    const Vec3 lo = obs_c_[k] - obs_e_[k], hi = obs_c_[k] + obs_e_[k];
+    Vec3 q = obs_c_[k], s = p0;
+    for (int it = 0; it < 3; ++it) {
+      const double t = l2 > 0.0 ? std::clamp((q - p0).dot(ab) / l2, 0.0, 1.0) : 0.0;
+      s = p0 + t * ab;
+      q = s.cwiseMax(lo).cwiseMin(hi);
+    }
+    const Vec3 dq = s - q;
+    const double dist = dq.norm();
+    if (dist < m + eps || !(dist > 1e-12)) {
+      *status = fail(Status::kInfeasible, "CorridorDecomposer: segment " + std::to_string(segment) +
+                                              " passes within margin + overlap_radius of an obstacle voxel");
+      return false;
+    }
+    obs_q_.push_back(q + dq * (m / dist));
+  }
+  return true;
+}
+
+template <class Map>
+bool CorridorDecomposer<Map>::liuFaces(const Aabb& box, std::size_t segment, Status* status) {
+  const Vec3 p0 = seg0_, p1 = seg1_;
+  fitEllipsoid(p0, p1);
+  const Mat3& R = ell_R_;
+  const Vec3 inv2 = ell_axes_.cwiseAbs2().cwiseInverse();
+  obs_d_.resize(obs_q_.size());
+  for (std::size_t k = 0; k < obs_q_.size(); ++k) {
+    const Vec3 l = R.transpose() * (obs_q_[k] - ell_d_);
+    obs_d_[k] = l.cwiseAbs2().dot(inv2);
+  }
   const Mat3 M = R * ell_axes_.cwiseAbs2().asDiagonal() * R.transpose();
-  // Liu's FindPolyhedron: nearest active obstacle in the ellipsoid metric, its plane,
-  // drop what the plane excludes.
+  const Mat3 Minv = R * inv2.asDiagonal() * R.transpose();
+  resetToBox(box);
+  return greedyFaces(ell_d_, M, Minv, false, segment, status);
+}
+
+template <class Map>
+bool CorridorDecomposer<Map>::greedyFaces(const Vec3& d, const Mat3& M, const Mat3& Minv, bool metric_nearest,
+                                          std::size_t segment, Status* status) {
+  const double m = options_.margin, eps = options_.overlap_radius;
+  const Vec3 p0 = seg0_, p1 = seg1_;
+  active_.clear();
+  for (std::size_t k = 0; k < obs_c_.size(); ++k) active_.push_back(static_cast<int>(k));
+  // Nearest active obstacle in the ellipsoid's metric, its plane, drop what the plane
+  // excludes (Liu's FindPolyhedron; FIRI's half-space step).
   std::size_t best = 0;
   for (std::size_t k = 1; k < active_.size(); ++k)
     if (obs_d_[static_cast<std::size_t>(active_[k])] < obs_d_[static_cast<std::size_t>(active_[best])]) best = k;
@@ -524,21 +630,38 @@ bool CorridorDecomposer<Map>::buildInBox(const Map& map, const Vec3& p0, const V
     if (num_faces_ >= kMaxBuildFaces) return false;
     const std::size_t j = static_cast<std::size_t>(active_[best]);
     const Vec3& c = obs_c_[j];
-    const Vec3 g = R * inv2.cwiseProduct(R.transpose() * (obs_q_[j] - ell_d_));
+    const Vec3& e = obs_e_[j];
+    const Vec3 lo = c - e, hi = c + e;
+    Vec3 y;
+    if (metric_nearest) {
+      // The box's point nearest the centre in the metric (coordinate descent on the
+      // convex quadratic, from the Euclidean nearest point; any point of the box gives
+      // a valid plane below, this one the least conservative).
+      y = d.cwiseMax(lo).cwiseMin(hi);
+      for (int sweep = 0; sweep < 6; ++sweep)
+        for (int a = 0; a < 3; ++a) {
+          const Vec3 r = y - d;
+          y[a] = std::clamp(y[a] - Minv.row(a).dot(r) / Minv(a, a), lo[a], hi[a]);
+        }
+    } else {
+      y = obs_q_[j];
+    }
+    const Vec3 g = Minv * (y - d);
     const double gn = g.norm();
     Vec3 n = gn > 1e-300 ? Vec3(g / gn) : Vec3::UnitX();
-    double bb = n.dot(c) - h * n.lpNorm<1>() - m;
+    // The plane supporting the box grown by the margin: n'c - |n|'e - m.
+    double bb = n.dot(c) - n.cwiseAbs().dot(e) - m;
     Face f;
     if (!(gn > 1e-300) || !n.allFinite() || std::max(n.dot(p0), n.dot(p1)) > bb - eps) {
-      // The tangent plane would cut the segment: separate the segment from the cube
-      // by their closest points instead.
-      const Vec3 lo = c - Vec3::Constant(h), hi = c + Vec3::Constant(h);
+      // The tangent plane would cut the segment (or come within overlap_radius): the
+      // plane through the closest points of the segment and the box instead (FIRI's
+      // restrictive inflation keeps the seed inside the same way).
       const double t = detail::closestSegmentParamToBox(p0, p1, lo, hi);
       const Vec3 s = p0 + t * (p1 - p0);
-      const Vec3 y = s.cwiseMax(lo).cwiseMin(hi);
-      const double dist = (y - s).norm();
-      n = (y - s) / dist;
-      bb = n.dot(c) - h * n.lpNorm<1>() - m;
+      const Vec3 yb = s.cwiseMax(lo).cwiseMin(hi);
+      const double dist = (yb - s).norm();
+      n = (yb - s) / dist;
+      bb = n.dot(c) - n.cwiseAbs().dot(e) - m;
       if (!(dist >= m + eps) || !(dist > 1e-12) || std::max(n.dot(p0), n.dot(p1)) > bb - eps + 1e-9) {
         *status = fail(Status::kInfeasible, "CorridorDecomposer: segment " + std::to_string(segment) +
                                                 " passes within margin + overlap_radius of an obstacle voxel");
@@ -547,20 +670,21 @@ bool CorridorDecomposer<Map>::buildInBox(const Map& map, const Vec3& p0, const V
       f.witness = s + n * (bb - n.dot(s));
     } else {
       const Vec3 Mn = M * n;
-      f.witness = ell_d_ + Mn * ((bb - n.dot(ell_d_)) / n.dot(Mn));
+      f.witness = d + Mn * ((bb - n.dot(d)) / n.dot(Mn));
     }
     f.n = n;
     f.b = bb;
     faces_[static_cast<std::size_t>(num_faces_++)] = f;
-    // Drop the obstacles whose grown cube lies beyond the plane, and find the nearest
+    // Drop the obstacles whose grown box lies beyond the plane, and find the nearest
     // of the others in the same pass.
-    const double thr = bb + h * n.lpNorm<1>() + m;
+    const Vec3 an = n.cwiseAbs();
+    const double thr = bb + m;
     std::size_t w = 0;
     double best_d = std::numeric_limits<double>::infinity();
     for (std::size_t k = 0; k < active_.size(); ++k) {
       const int idx = active_[k];
       const std::size_t u = static_cast<std::size_t>(idx);
-      if (u == j || n.dot(obs_c_[u]) >= thr) continue;
+      if (u == j || n.dot(obs_c_[u]) - an.dot(obs_e_[u]) >= thr) continue;
       if (obs_d_[u] < best_d) {
         best_d = obs_d_[u];
         best = w;
@@ -569,7 +693,75 @@ bool CorridorDecomposer<Map>::buildInBox(const Map& map, const Vec3& p0, const V
     }
     active_.resize(w);
   }
-  return pruneRedundant() <= options_.max_faces;
+  return true;
+}
+
+template <class Map>
+bool CorridorDecomposer<Map>::firiFaces(const Aabb& box, std::size_t segment, Status* status) {
+  // Wang et al. 2022, Sec. V (FIRI): the seed ellipsoid on the segment, then passes
+  // of (a) half-spaces from the current ellipsoid, kept off the segment, (b) the
+  // maximum-volume ellipsoid inscribed in their polytope, while its volume grows.
+  const Vec3 p0 = seg0_, p1 = seg1_;
+  const Vec3 mid = 0.5 * (p0 + p1);
+  const double len = (p1 - p0).norm();
+  const double a = std::max(0.5 * len, 1e-3);
+  // The seed: the ball with the segment as its diameter (its metric is Euclidean, so
+  // the first planes face the nearest obstacles; a needle along the segment gave 3-4 %
+  // smaller polytopes in the benchmark and needed more Newton steps).
+  Mat3 L = a * Mat3::Identity();
+  Vec3 d = mid;
+  double prev_volume = 0.0;
+  detail::MvieOptions mo;
+  mo.max_newton = options_.mvie_max_newton;
+  // 1 % in volume: the ellipsoid only steers the next pass's planes. Long steps in t
+  // (measured: the fewest Newton steps for this gap).
+  mo.gap_tol = 1e-2;
+  mo.mu = 30.0;
+  mo.t0_factor = 4.0;
+  for (int pass = 0; pass < options_.firi_iterations; ++pass) {
+    ++stats_.ellipsoid_passes;
+    const Mat3 M = L * L.transpose();
+    const Mat3 Linv = L.template triangularView<Eigen::Lower>().solve(Mat3::Identity());
+    const Mat3 Minv = Linv.transpose() * Linv;
+    // Ordering keys: the metric distance of each box's Euclidean nearest point.
+    obs_d_.resize(obs_c_.size());
+    for (std::size_t k = 0; k < obs_c_.size(); ++k) {
+      const Vec3 y = d.cwiseMax(obs_c_[k] - obs_e_[k]).cwiseMin(obs_c_[k] + obs_e_[k]);
+      obs_d_[k] = (Linv * (y - d)).squaredNorm();
+    }
+    resetToBox(box);
+    if (!greedyFaces(d, M, Minv, true, segment, status)) return false;
+    if (*status != Status::kOk) return true;
+    if (pass + 1 == options_.firi_iterations) break;
+    // (b) The inscribed ellipsoid, started from the current one scaled into the new
+    // polytope (or, if its centre fell outside, moved to the segment's middle, which
+    // every face keeps overlap_radius inside).
+    const int nf = num_faces_;
+    for (int i = 0; i < nf; ++i) {
+      mvie_a_[static_cast<std::size_t>(i)] = faces_[static_cast<std::size_t>(i)].n;
+      mvie_b_[static_cast<std::size_t>(i)] = faces_[static_cast<std::size_t>(i)].b;
+    }
+    double sc = detail::inscribedScale(mvie_a_.data(), mvie_b_.data(), nf, d, L);
+    Vec3 d0 = d;
+    if (!(sc > 0.0)) {
+      d0 = mid;
+      sc = detail::inscribedScale(mvie_a_.data(), mvie_b_.data(), nf, d0, L);
+    }
+    if (!(sc > 0.0)) break;  // the segment lies on a face (overlap_radius 0): keep this polytope
+    detail::MvieResult res;
+    if (!detail::solveMvie(mvie_a_.data(), mvie_b_.data(), nf, d0, (0.95 * sc) * L, mo, &res)) break;
+    stats_.mvie_newton_steps += static_cast<std::size_t>(res.newton);
+    const double vol = detail::ellipsoidVolume(res.L);
+    d = res.d;
+    L = res.L;
+    if (pass > 0 && vol <= prev_volume * (1.0 + options_.firi_volume_tolerance)) {
+      // Converged: one more half-space pass would hardly change the polytope; this
+      // polytope is the one around the previous ellipsoid, still valid.
+      break;
+    }
+    prev_volume = vol;
+  }
+  return true;
 }
 
 template <class Map>
