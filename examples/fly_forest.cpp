@@ -146,8 +146,9 @@ int main(int argc, char** argv) {
   std::printf("  e_f estimate      RMSE %.3f m/s^2 against the truth\n", r.e_f_rmse);
   std::printf("  replans           %d (%d failed: the committed route was kept)\n", r.replans, r.failed_replans);
   for (const auto& [what, count] : r.replan_failures) std::printf("    failed: %-16s %d\n", what.c_str(), count);
-  std::printf("  safety            %d emergency brakes, %d escapes, %d safe fallback routes, %d contract violations\n",
-              r.emergency_brakes, r.escapes, r.safe_fallbacks, r.contract_violations);
+  std::printf("  safety            %d emergency brakes, %d escapes, %d rescue routes, %d safe fallback routes, %d "
+              "contract violations\n",
+              r.emergency_brakes, r.escapes, r.rescues, r.safe_fallbacks, r.contract_violations);
   std::printf("  corridors         %d decompositions failed; MPC: %d steps not converged\n", r.corridor_failures,
               r.mpc_failures);
   std::printf("  step time         p50 %.2f ms, p99 %.2f ms, max %.1f ms (planner p99 %.1f ms, MPC p99 %.2f ms)\n",

@@ -239,6 +239,7 @@ Result<FlightResult> fly(const FlightScenario& sc, const PipelineOptions& opt, c
   result.corridor_failures = c.corridor_failures;
   result.mpc_failures = c.mpc_failures;
   result.estimator_rejections = c.estimator_rejections;
+  result.rescues = c.rescues;
   result.map = stats(t_map);
   result.planner = stats(t_planner);
   result.corridor = stats(t_corridor);

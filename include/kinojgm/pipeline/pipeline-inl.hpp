@@ -33,6 +33,7 @@ Pipeline<Map, Searcher, Residual>::Pipeline(const PipelineOptions& options, cons
       main_band_(main_map_, options.band_min, options.band_max),
       rescue_band_(rescue_map_, options.band_min, options.band_max),
       planner_(main_band_, options.search, options.local),
+      rescue_planner_(rescue_band_, options.search, options.local),
       decomposer_(options.corridor),
       mpc_(options.mpc, quad, std::move(residual)),
       estimator_(options.estimator, quad) {}
@@ -53,6 +54,7 @@ Check Pipeline<Map, Searcher, Residual>::reset(const State& x0, double t) {
   e_f_ = e_f_plan_ = e_f_filter_ = Vec3::Zero();
   last_imu_t_ = t;
   planner_.reset();
+  rescue_planner_.reset();
   have_route_ = false;
   escape_until_ = -std::numeric_limits<double>::infinity();
   route_.reset(x0.template head<3>());
@@ -224,7 +226,22 @@ const PipelineStep& Pipeline<Map, Searcher, Residual>::step(double t) {
     if (plan.emergency_brake) ++counters_.emergency_brakes;
     if (plan.safe_fallback) ++counters_.safe_fallbacks;
     bool adopted = false;
-    if (plan.emergency_brake || (!plan.ok() && planner_.committedIsBrake())) {
+    if (!plan.ok() && plan.status == Status::kStartInCollision) {
+      // Inside the main margin: plan out on the rescue map, from the measured state.
+      rescue_planner_.reset();
+      const LocalPlan& rescue = rescue_planner_.replan(t, s, goal_, e_plan);
+      if (rescue.ok()) {
+        route_ = rescue.committed;
+        route_t0_ = rescue.t_start;
+        planner_.reset();  // the main planner starts from the measured state again
+        escape_until_ = t + options_.local.min_replan_period;
+        ++counters_.rescues;
+        adopted = true;
+        look_ = rescue.look;
+        updateCorridor();
+      }
+    }
+    if (!adopted && (plan.emergency_brake || (!plan.ok() && planner_.committedIsBrake()))) {
       // No safe route: rather than the planner's straight brake, move to the nearest
       // voxel free in the band, never closer to an obstacle than now; inside the margin
       // (or outside the band) even a best-effort escape beats holding there in wind.

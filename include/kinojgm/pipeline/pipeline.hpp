@@ -24,8 +24,10 @@
 ///   not healthy (diverged, or never initialised) step() tracks with the last good
 ///   state and e_f = 0 and reports the estimator stage's error.
 /// - planner: a failed replan keeps the committed route (it ends at rest in known free
-///   space); a blocked committed route is replaced by a safe route from the plan start,
-///   and only when none exists by an escape to the nearest free voxel in the band
+///   space); a blocked committed route is replaced by a safe route from the plan start;
+///   when the vehicle is inside the main margin (kStartInCollision) the same planner on
+///   the rescue map (rescue_inflation) plans from the measured state, and only when
+///   neither finds a route, by an escape to the nearest free voxel in the band
 ///   (local/escape.hpp: never closer to an obstacle than now), else the planner's
 ///   emergency brake; both are counted.
 /// - corridor: a decomposition that fails leaves the MPC unconstrained for that route
@@ -133,7 +135,7 @@ class Pipeline {
   /// Counters over the flight.
   struct Counters {
     int replans{0}, failed_replans{0}, emergency_brakes{0}, escapes{0}, safe_fallbacks{0}, contract_violations{0};
-    int corridor_failures{0}, mpc_failures{0}, estimator_rejections{0};
+    int corridor_failures{0}, mpc_failures{0}, estimator_rejections{0}, rescues{0};
   };
   const Counters& counters() const { return counters_; }
 
@@ -148,6 +150,9 @@ class Pipeline {
   Band main_band_;
   Band rescue_band_;
   LocalPlanner<Band, Searcher> planner_;
+  /// The same planner on the rescue map: when a gust or a newly seen obstacle puts the
+  /// vehicle inside the main margin, it plans a safe way out with the bare clearance.
+  LocalPlanner<Band, Searcher> rescue_planner_;
   CorridorDecomposer<Map> decomposer_;
   Mpc<Residual> mpc_;
   ExternalForceEstimator estimator_;

@@ -104,6 +104,7 @@ struct FlightResult {
   double gp_fit_s{0.0};          ///< Identification fit time [s] (GP-MPC).
   int replans{0}, failed_replans{0}, emergency_brakes{0}, escapes{0}, safe_fallbacks{0};
   int contract_violations{0}, corridor_failures{0}, mpc_failures{0}, estimator_rejections{0};
+  int rescues{0};                ///< Routes planned on the rescue map from inside the main margin.
   std::map<std::string, int> replan_failures;  ///< By status name.
   StageTimes map, planner, corridor, mpc, step;
   std::vector<FlightLogSample> log;
