@@ -52,7 +52,7 @@ target_include_directories(kinojgm PUBLIC
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(kinojgm
   PUBLIC Eigen3::Eigen
-  PRIVATE fcl ${KINOJGM_NLOPT_TARGET} $<BUILD_INTERFACE:kinojgm_project_options>)
+  PRIVATE fcl ${KINOJGM_NLOPT_TARGET} ${KINOJGM_YAML_CPP_TARGET} $<BUILD_INTERFACE:kinojgm_project_options>)
 
 # ---------------------------------------------------------------------------
 include(KinojgmInstall)

@@ -16,6 +16,14 @@ kinojgm_require(Eigen3 libeigen3-dev 3.4 NO_MODULE)
 kinojgm_require(ccd libccd-dev)
 kinojgm_require(fcl libfcl-dev 0.7)
 kinojgm_require(NLopt libnlopt-cxx-dev 2.7)
+# yaml-cpp reads and writes the PipelineOptions files (src/pipeline/pipeline_yaml.cpp).
+# Debian bookworm's 0.7 exports the target `yaml-cpp`; 0.8 renames it yaml-cpp::yaml-cpp.
+kinojgm_require(yaml-cpp libyaml-cpp-dev 0.7)
+if(TARGET yaml-cpp::yaml-cpp)
+  set(KINOJGM_YAML_CPP_TARGET yaml-cpp::yaml-cpp)
+else()
+  set(KINOJGM_YAML_CPP_TARGET yaml-cpp)
+endif()
 # Debian ships two NLoptConfig.cmake files (nlopt/ and nlopt_cxx/); whichever is
 # found, the C++ API is the header nlopt.hpp from libnlopt-cxx-dev over the C library.
 if(TARGET NLopt::nlopt_cxx)
