@@ -29,3 +29,14 @@ write_basic_package_version_file(
 install(FILES "${PROJECT_BINARY_DIR}/kinojgmConfig.cmake"
               "${PROJECT_BINARY_DIR}/kinojgmConfigVersion.cmake"
         DESTINATION "${KINOJGM_CMAKE_DIR}")
+
+# The PipelineOptions preset files (configs/*.yaml, pipeline/pipeline_yaml.hpp): installed
+# to <prefix>/share/kinojgm/configs, and copied to <build>/configs so that programs run
+# from the build tree find them at the same place relative to the tree.
+set(KINOJGM_CONFIGS_INSTALL_DIR "${CMAKE_INSTALL_DATADIR}/kinojgm/configs")
+file(GLOB KINOJGM_CONFIG_FILES CONFIGURE_DEPENDS "${PROJECT_SOURCE_DIR}/configs/*.yaml")
+install(FILES ${KINOJGM_CONFIG_FILES} DESTINATION "${KINOJGM_CONFIGS_INSTALL_DIR}")
+foreach(config IN LISTS KINOJGM_CONFIG_FILES)
+  get_filename_component(config_name "${config}" NAME)
+  configure_file("${config}" "${PROJECT_BINARY_DIR}/configs/${config_name}" COPYONLY)
+endforeach()
