@@ -24,6 +24,11 @@ foreach(src IN LISTS KINOJGM_TEST_SOURCES)
     target_link_libraries(${name} PRIVATE PkgConfig::KINOJGM_IPOPT)
     target_compile_definitions(${name} PRIVATE KINOJGM_HAVE_IPOPT=1)
   endif()
+  if(name STREQUAL "pipeline_yaml_test")
+    # The committed preset files, and their copies in the build tree (KinojgmInstall.cmake).
+    target_compile_definitions(${name} PRIVATE KINOJGM_SOURCE_CONFIGS_DIR="${PROJECT_SOURCE_DIR}/configs"
+                                               KINOJGM_BUILD_CONFIGS_DIR="${PROJECT_BINARY_DIR}/configs")
+  endif()
   add_test(NAME ${name} COMMAND ${name} --gtest_color=no)
   set_tests_properties(${name} PROPERTIES TIMEOUT 900)
 endforeach()

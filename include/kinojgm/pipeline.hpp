@@ -1,5 +1,6 @@
 #pragma once
 /// @file
-/// Umbrella header of the pipeline module: PipelineOptions and its presets.
+/// Umbrella header of the pipeline module: PipelineOptions, its presets and its YAML files.
 
 #include "kinojgm/pipeline/pipeline_options.hpp"
+#include "kinojgm/pipeline/pipeline_yaml.hpp"
