@@ -35,8 +35,9 @@ Check PipelineOptions::validate() const {
   if (const Check c = nested("residual", residual.validate()); !c) return c;
   if (const Check c = nested("estimator", estimator.validate()); !c) return c;
   if (const Check c = nested("escape", escape.validate()); !c) return c;
-  if (camera.width < 1 || camera.height < 1 || !pos(camera.max_range) || !pos(camera.hfov) || !pos(camera.vfov))
-    return bad("camera: width, height >= 1 and max_range, hfov, vfov > 0");
+  // DepthSensorParams' own rules (a pinhole field of view below 180 deg, a unit mounting
+  // quaternion, ...): the DepthSensor the pipeline builds from them throws otherwise.
+  if (const Check c = nested("camera", camera.validate()); !c) return c;
   return ok();
 }
 
