@@ -584,6 +584,16 @@ TEST(PipelineYaml, InvalidValueNamesTheKeyItsLineAndTheValidationMessage) {
       << nan;
 }
 
+TEST(PipelineYaml, CameraIsValidatedByTheDepthSensorsOwnRules) {
+  // A pinhole cannot see 180 deg, and the mounting must be a unit quaternion: the
+  // DepthSensor built from these options would throw.
+  const std::string fov = errorOf("camera:\n  hfov: 3.2\n", Status::kInvalidArgument);
+  EXPECT_NE(fov.find("cfg.yaml:2: camera.hfov: invalid value: PipelineOptions.camera:"), std::string::npos) << fov;
+  const std::string q = errorOf("camera:\n  q_B_S: [2, 0, 0, 0]\n", Status::kInvalidArgument);
+  EXPECT_NE(q.find("cfg.yaml:2: camera.q_B_S: invalid value:"), std::string::npos) << q;
+  EXPECT_TRUE(parsePipelineOptions("camera: {model: spherical, hfov: 6.2}\n").ok());
+}
+
 TEST(PipelineYaml, SeveralErrorsReportTheEarliestAndCountTheRest) {
   const std::string m =
       errorOf("map:\n  resolution: x\nsearch:\n  bogus: 1\nplanner: 3\n", Status::kParseError);
@@ -617,6 +627,16 @@ TEST(PipelineYaml, BrokenOrTruncatedYamlIsAParseErrorWithTheLine) {
 
   const std::string two = errorOf("planner: kino_rs\n---\nplanner: kino_jss\n", Status::kParseError);
   EXPECT_NE(two.find("more than one YAML document"), std::string::npos) << two;
+}
+
+TEST(PipelineYaml, StreamsThatHangYamlCppsLoadAllAreParseErrors) {
+  // yaml-cpp 0.7's LoadAll() never returns on these (jbeder/yaml-cpp#1040); the fuzz
+  // target found the first inside a mutated preset file.
+  for (const char* text : {",", "\n,\n", "- !+(.,.)", "# c\n, x\n"}) {
+    const Result<PipelineOptions> r = parsePipelineOptions(text, "hang.yaml");
+    EXPECT_EQ(r.status(), Status::kParseError) << "'" << text << "': " << r;
+    EXPECT_EQ(r.message().rfind("hang.yaml:", 0), 0u) << r.message();
+  }
 }
 
 TEST(PipelineYaml, MissingOrUnwritableFileIsAnIoError) {

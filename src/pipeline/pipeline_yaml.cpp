@@ -1,5 +1,6 @@
 #include "kinojgm/pipeline/pipeline_yaml.hpp"
 
+#include <yaml-cpp/eventhandler.h>
 #include <yaml-cpp/yaml.h>
 
 #include <algorithm>
@@ -512,7 +513,10 @@ enum class IntParse { kOk, kNotInteger, kOutOfRange };
 template <class I>
 IntParse parseInteger(const std::string& s, I* out) {
   std::string_view body(s);
-  if (!body.empty() && body[0] == '+') body.remove_prefix(1);
+  if (!body.empty() && body[0] == '+') {
+    body.remove_prefix(1);
+    if (!body.empty() && body[0] == '-') return IntParse::kNotInteger;
+  }
   if (body.empty() || !(std::isdigit(static_cast<unsigned char>(body[0])) || body[0] == '-')) return IntParse::kNotInteger;
   if (std::is_unsigned_v<I> && body[0] == '-') {
     // A negative number is an integer, just not one this field can hold.
@@ -903,21 +907,59 @@ Result<PipelineOptions> parseTree(const YAML::Node& root, const std::string& sou
   return Error(valid.status(), where(source, 0) + "invalid options: " + valid.message());
 }
 
+/// Records where each document starts; the rest of the events are not needed.
+struct DocumentStarts : YAML::EventHandler {
+  std::vector<YAML::Mark> marks;
+  void OnDocumentStart(const YAML::Mark& mark) override { marks.push_back(mark); }
+  void OnDocumentEnd() override {}
+  void OnNull(const YAML::Mark&, YAML::anchor_t) override {}
+  void OnAlias(const YAML::Mark&, YAML::anchor_t) override {}
+  void OnScalar(const YAML::Mark&, const std::string&, YAML::anchor_t, const std::string&) override {}
+  void OnSequenceStart(const YAML::Mark&, const std::string&, YAML::anchor_t, YAML::EmitterStyle::value) override {}
+  void OnSequenceEnd() override {}
+  void OnMapStart(const YAML::Mark&, const std::string&, YAML::anchor_t, YAML::EmitterStyle::value) override {}
+  void OnMapEnd() override {}
+};
+
+/// The character at `pos` for a message ("end of input" past the end).
+std::string charAt(const std::string& text, int pos) {
+  if (pos < 0 || static_cast<std::size_t>(pos) >= text.size()) return "end of input";
+  return std::string(1, text[static_cast<std::size_t>(pos)]);
+}
+
 }  // namespace
 
 Result<PipelineOptions> parsePipelineOptions(const std::string& yaml_text, const std::string& source_name) {
   try {
-    std::vector<YAML::Node> docs;
+    // yaml-cpp 0.7's LoadAll() loops for ever (allocating a null document per turn) on
+    // some malformed streams, e.g. a lone ',' (jbeder/yaml-cpp#1040, fixed upstream by
+    // #1319 in 0.8.1): count the documents with the event parser instead, stopping at
+    // the second, and at a document that starts where the last one did.
     try {
-      docs = YAML::LoadAll(yaml_text);
+      std::istringstream in(yaml_text);
+      YAML::Parser parser(in);
+      DocumentStarts starts;
+      const std::vector<YAML::Mark>& m = starts.marks;
+      for (int call = 0; call < 2 && parser.HandleNextDocument(starts); ++call) {
+        if (m.size() < 2) continue;
+        const YAML::Mark& second = m[1];
+        const std::string at = where(source_name, second.is_null() ? 0 : second.line + 1);
+        if (second.pos == m[0].pos)
+          return Error(Status::kParseError, at + "could not parse YAML: unexpected '" + charAt(yaml_text, second.pos) + "'");
+        return Error(Status::kParseError, at + "more than one YAML document (one set of options per file)");
+      }
     } catch (const YAML::Exception& e) {
       return Error(Status::kParseError,
                    where(source_name, e.mark.is_null() ? 0 : e.mark.line + 1) + "could not parse YAML: " + e.msg);
     }
-    if (docs.size() > 1)
-      return Error(Status::kParseError, where(source_name, docs[1].Mark().is_null() ? 0 : docs[1].Mark().line + 1) +
-                                            "more than one YAML document (one set of options per file)");
-    return parseTree(docs.empty() ? YAML::Node() : docs.front(), source_name);
+    YAML::Node root;
+    try {
+      root = YAML::Load(yaml_text);
+    } catch (const YAML::Exception& e) {
+      return Error(Status::kParseError,
+                   where(source_name, e.mark.is_null() ? 0 : e.mark.line + 1) + "could not parse YAML: " + e.msg);
+    }
+    return parseTree(root, source_name);
   } catch (const std::exception& e) {
     return Error(Status::kParseError, where(source_name, 0) + "could not read the options: " + e.what());
   } catch (...) {

@@ -54,21 +54,26 @@
 ///
 ///     my.yaml:4: search.kino_jss.tau: expected a number, got 'fast'
 ///     my.yaml:2: search.kino_jss.tua: unknown key (expected one of: tau, w_time, ...)
-///     my.yaml:7: map.window_size: expected a sequence of 3 numbers, got 2
+///     my.yaml:7: map.window_size: expected a sequence of 3 numbers [x, y, z], got 2
 ///     my.yaml:3: planner: unknown value 'astar' (expected one of: kino_jss, kino_rs)
-///     my.yaml:5: search.kino_jss.tau: invalid value: PipelineOptions.search: ...
-///     my.yaml:9: could not parse YAML: end of map not found
+///     my.yaml:5: camera.width: integer 99999999999 out of range [-2147483648, 2147483647]
+///     my.yaml:4: search.kino_jss.tau: invalid value: PipelineOptions.search: KinoJssParams:
+///                tau must be finite and > 0
+///     my.yaml:2: could not parse YAML: end of map flow not found
+///     my.yaml: cannot open the file for reading
 ///
 /// - kParseError: not YAML (the parser's line), a top level that is not a mapping,
 ///   wrong types (a string or map where a number is expected, a map where a sequence is,
 ///   a scalar where a map is), integers out of range, duplicate keys.
 /// - kInvalidArgument: unknown keys, wrong sequence lengths, unknown enum or preset
 ///   names, and values that fail PipelineOptions::validate(). For the latter the
-///   message names the key (of those the file sets) whose value makes validate()
-///   fail: the first in file order without which the failure changes, found by
-///   re-applying the file without each key in turn; the message then carries
-///   validate()'s own text. When several keys are wrong, the one earliest in the file
-///   is reported, with the count of the others.
+///   message carries validate()'s own text after the key (of those the file sets) to
+///   blame: one without which validate() no longer fails with that message, found by
+///   re-applying the file without each key in turn, the keys the message names first,
+///   each group in file order (so `control_period: 0.1` alone is blamed for
+///   "mpc.dt must equal control_period").
+/// - When several keys are wrong, the one earliest in the file is reported, followed
+///   by "(and N more errors)".
 /// - kIoError: loadPipelineOptions() / savePipelineOptions() cannot open, read or
 ///   write the file.
 ///
