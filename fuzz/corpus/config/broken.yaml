@@ -1,0 +1,2 @@
+search: {v_max: 3.0
+map: [

@@ -1,0 +1,3 @@
+search:
+  kino_jss:
+    tau: -0.5
