@@ -644,6 +644,9 @@ TEST(PipelineYaml, MissingOrUnwritableFileIsAnIoError) {
   EXPECT_EQ(r.status(), Status::kIoError);
   EXPECT_NE(r.message().find("does_not_exist.yaml"), std::string::npos) << r.message();
   EXPECT_EQ(savePipelineOptions(PipelineOptions{}, tempPath("no_such_dir/x.yaml")).status(), Status::kIoError);
+  // A directory is not an empty file (which would give the defaults).
+  EXPECT_EQ(loadPipelineOptions(::testing::TempDir()).status(), Status::kIoError);
+  EXPECT_EQ(savePipelineOptions(PipelineOptions{}, ::testing::TempDir()).status(), Status::kIoError);
 }
 
 TEST(PipelineYaml, LoadedFileNamesItselfInMessages) {

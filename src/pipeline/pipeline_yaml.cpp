@@ -9,6 +9,7 @@
 #include <charconv>
 #include <cmath>
 #include <cstdint>
+#include <filesystem>
 #include <fstream>
 #include <limits>
 #include <set>
@@ -968,6 +969,9 @@ Result<PipelineOptions> parsePipelineOptions(const std::string& yaml_text, const
 }
 
 Result<PipelineOptions> loadPipelineOptions(const std::string& path) {
+  // A directory opens as a stream on Linux and reads as empty: that would be the defaults.
+  std::error_code ec;
+  if (std::filesystem::is_directory(path, ec)) return Error(Status::kIoError, path + ": is a directory, not a file");
   std::ifstream in(path, std::ios::binary);
   if (!in) return Error(Status::kIoError, path + ": cannot open the file for reading");
   std::ostringstream text;
