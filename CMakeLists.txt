@@ -54,8 +54,8 @@ target_include_directories(kinojgm PUBLIC
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(kinojgm
   PUBLIC Eigen3::Eigen
-  PRIVATE fcl ${KINOJGM_NLOPT_TARGET} $<BUILD_INTERFACE:kinojgm_project_options>
-          # Header-only, used by src/io only: consumers of the installed library need none of it.
+  PRIVATE fcl ${KINOJGM_NLOPT_TARGET} ${KINOJGM_YAML_CPP_TARGET} $<BUILD_INTERFACE:kinojgm_project_options>
+          # Header-only, used by src/io and src/gp only: consumers of the installed library need none of it.
           $<BUILD_INTERFACE:nlohmann_json::nlohmann_json>)
 # The flight viewer (KINOJGM_VIEWER): three.js inlined into writeFlightHtml()'s pages.
 include(KinojgmViewer)
