@@ -11,7 +11,10 @@
 // NMPC and fits the ResidualModel on it. The ground truth (FCL) checks every step.
 //
 //   fly_forest [--obstacles N] [--seed S] [--wind X,Y,Z] [--preset kinojgm|wu2021|zhou_gpmpc]
-//              [--nominal] [--true-state] [--out FILE.svg] [--out-dir DIR] [--quiet]
+//              [--config FILE.yaml] [--nominal] [--true-state] [--out FILE.svg] [--out-dir DIR] [--quiet]
+//
+// --config loads every pipeline option from a YAML file (pipeline/pipeline_yaml.hpp;
+// the presets are configs/*.yaml, installed with the library); it replaces --preset.
 //
 // --nominal flies the nominal NMPC instead of GP-MPC (everything else as the preset);
 // --true-state tracks from the simulator's state instead of the estimator's;
@@ -40,6 +43,7 @@ struct Args {
   std::uint64_t seed{1};
   Vec3 wind{0.0, 2.0, 0.0};
   std::string preset{"kinojgm"};
+  std::string config;
   bool nominal{false};
   bool true_state{false};
   bool quiet{false};
@@ -82,6 +86,9 @@ bool parseArgs(int argc, char** argv, Args* a) {
       a->preset = argv[++i];
       if (a->preset != "kinojgm" && a->preset != "wu2021" && a->preset != "zhou_gpmpc")
         return bad("must be kinojgm, wu2021 or zhou_gpmpc");
+    } else if (f == "--config") {
+      if (!v) return bad("needs a YAML file (configs/kinojgm.yaml, wu2021.yaml, zhou_gpmpc.yaml)");
+      a->config = argv[++i];
     } else if (f == "--nominal") {
       a->nominal = true;
     } else if (f == "--true-state") {
@@ -115,12 +122,22 @@ int main(int argc, char** argv) {
   if (!parseArgs(argc, argv, &a)) {
     std::fprintf(stderr,
                  "usage: fly_forest [--obstacles N] [--seed S] [--wind X,Y,Z] [--preset kinojgm|wu2021|zhou_gpmpc]\n"
-                 "                  [--nominal] [--true-state] [--out FILE.svg] [--out-dir DIR] [--quiet]\n");
+                 "                  [--config FILE.yaml] [--nominal] [--true-state] [--out FILE.svg] [--out-dir DIR]\n"
+                 "                  [--quiet]\n");
     return 2;
   }
   PipelineOptions options = a.preset == "wu2021"       ? wu2021Preset()
                             : a.preset == "zhou_gpmpc" ? zhouGpMpcPreset()
                                                        : kinojgmPreset();
+  if (!a.config.empty()) {
+    const Result<PipelineOptions> loaded = loadPipelineOptions(a.config);
+    if (!loaded) {
+      std::fprintf(stderr, "fly_forest: %s\n", loaded.message().c_str());
+      return 2;
+    }
+    options = *loaded;
+    a.preset = a.config;
+  }
   if (a.nominal) options.controller = ControllerKind::kNmpc;
   FlightScenario scenario = FlightScenario::forestScenario(a.obstacles, a.seed, a.wind);
   scenario.true_state = a.true_state;
