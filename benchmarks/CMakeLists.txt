@@ -46,3 +46,12 @@ if(TARGET voxel_map_bench AND octomap_FOUND)
   target_link_libraries(voxel_map_bench PRIVATE ${OCTOMAP_LIBRARIES})
   target_compile_definitions(voxel_map_bench PRIVATE KINOJGM_HAVE_OCTOMAP=1)
 endif()
+
+# The Table II benchmark end to end on a small set (benchmarks/table2_smoke.sh): schema of
+# its outputs and shards merging to the unsharded result. Labelled `flight` with the soak.
+if(KINOJGM_BUILD_TESTS AND TARGET table2_closed_loop)
+  add_test(NAME table2_closed_loop_smoke
+           COMMAND "${CMAKE_CURRENT_SOURCE_DIR}/table2_smoke.sh" $<TARGET_FILE:table2_closed_loop>
+                   "${CMAKE_CURRENT_BINARY_DIR}/table2_smoke")
+  set_tests_properties(table2_closed_loop_smoke PROPERTIES LABELS flight TIMEOUT 1200)
+endif()
