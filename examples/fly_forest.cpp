@@ -33,6 +33,7 @@
 #include <sys/stat.h>
 
 #include "kinojgm/kinojgm.hpp"
+#include "kinojgm_cli.hpp"
 
 namespace {
 
@@ -51,65 +52,6 @@ struct Args {
   std::string out_dir;
 };
 
-bool parseVec3(const char* s, Vec3* out) {
-  double x, y, z;
-  char tail;
-  if (std::sscanf(s, "%lf,%lf,%lf%c", &x, &y, &z, &tail) != 3) return false;
-  *out = Vec3(x, y, z);
-  return out->allFinite();
-}
-
-/// Parses argv; on an error prints which flag or value is wrong and returns false.
-bool parseArgs(int argc, char** argv, Args* a) {
-  for (int i = 1; i < argc; ++i) {
-    const std::string f = argv[i];
-    const bool v = i + 1 < argc;
-    auto bad = [&](const char* why) {
-      std::fprintf(stderr, "fly_forest: %s: %s\n", f.c_str(), why);
-      return false;
-    };
-    if (f == "--obstacles") {
-      if (!v) return bad("needs a value");
-      char* end = nullptr;
-      const long n = std::strtol(argv[++i], &end, 10);
-      if (*end || n < 0) return bad("must be a non-negative integer");
-      a->obstacles = static_cast<int>(n);
-    } else if (f == "--seed") {
-      if (!v) return bad("needs a value");
-      char* end = nullptr;
-      a->seed = std::strtoull(argv[++i], &end, 10);
-      if (*end) return bad("must be an unsigned integer");
-    } else if (f == "--wind") {
-      if (!v || !parseVec3(argv[++i], &a->wind)) return bad("needs X,Y,Z [m/s^2]");
-    } else if (f == "--preset") {
-      if (!v) return bad("needs kinojgm, wu2021 or zhou_gpmpc");
-      a->preset = argv[++i];
-      if (a->preset != "kinojgm" && a->preset != "wu2021" && a->preset != "zhou_gpmpc")
-        return bad("must be kinojgm, wu2021 or zhou_gpmpc");
-    } else if (f == "--config") {
-      if (!v) return bad("needs a YAML file (configs/kinojgm.yaml, wu2021.yaml, zhou_gpmpc.yaml)");
-      a->config = argv[++i];
-    } else if (f == "--nominal") {
-      a->nominal = true;
-    } else if (f == "--true-state") {
-      a->true_state = true;
-    } else if (f == "--quiet") {
-      a->quiet = true;
-    } else if (f == "--out") {
-      if (!v) return bad("needs a file name");
-      a->out = argv[++i];
-    } else if (f == "--out-dir") {
-      if (!v) return bad("needs a directory");
-      a->out_dir = argv[++i];
-    } else if (f == "--help" || f == "-h") {
-      return false;
-    } else {
-      return bad("unknown flag");
-    }
-  }
-  return true;
-}
-
 void progress(double t, double d, void* /*user*/) {
   std::fprintf(stderr, "\r  flying: t %5.1f s, %5.1f m to the goal ", t, d);
   std::fflush(stderr);
@@ -119,13 +61,25 @@ void progress(double t, double d, void* /*user*/) {
 
 int main(int argc, char** argv) {
   Args a;
-  if (!parseArgs(argc, argv, &a)) {
-    std::fprintf(stderr,
-                 "usage: fly_forest [--obstacles N] [--seed S] [--wind X,Y,Z] [--preset kinojgm|wu2021|zhou_gpmpc]\n"
-                 "                  [--config FILE.yaml] [--nominal] [--true-state] [--out FILE.svg] [--out-dir DIR]\n"
-                 "                  [--quiet]\n");
-    return 2;
-  }
+  CLI::App app{"The main demo: a quadrotor crosses an unknown random forest in wind with the KinoJGM pipeline",
+               "fly_forest"};
+  cli::addVersion(app);
+  app.add_option("--obstacles", a.obstacles, "trunks in the 40 x 40 m forest")
+      ->capture_default_str()
+      ->check(CLI::Range(0, 100000));
+  cli::addSeedOption(app, "--seed", &a.seed, "seed of the forest, wind, IMU and odometry noise");
+  cli::addVec3Option(app, "--wind", &a.wind, "nominal disturbance n_f [m/s^2], world frame");
+  app.add_option("--preset", a.preset, "pipeline preset")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"kinojgm", "wu2021", "zhou_gpmpc"}));
+  app.add_option("--config", a.config, "pipeline options from a YAML file (configs/*.yaml); replaces --preset")
+      ->check(CLI::ExistingFile);
+  app.add_flag("--nominal", a.nominal, "fly the nominal NMPC instead of GP-MPC");
+  app.add_flag("--true-state", a.true_state, "track from the simulator's state instead of the estimator's");
+  app.add_flag("--quiet", a.quiet, "no progress line");
+  app.add_option("--out", a.out, "SVG top view")->capture_default_str();
+  app.add_option("--out-dir", a.out_dir, "directory for flight.svg, flight.csv, summary.json, flight.json, flight.html");
+  if (const int rc = cli::parse(app, argc, argv); rc >= 0) return rc;
   PipelineOptions options = a.preset == "wu2021"       ? wu2021Preset()
                             : a.preset == "zhou_gpmpc" ? zhouGpMpcPreset()
                                                        : kinojgmPreset();
