@@ -597,6 +597,10 @@ TEST_P(Decomposer, ColumnsTallerThanOneGridWordKeepTheContract) {
   CorridorOptions opt = methodOptions();
   opt.margin = 0.1;
   opt.box_half_size = Vec3(0.6, 0.6, 2.0);
+  // This clutter is dense around the path: FIRI's polytope of segment 3 needs 17 faces
+  // with clang's code generation (16 with gcc's). The test is about the grid columns, so
+  // it allows the MPC's own face limit rather than the decomposer's default.
+  opt.max_faces = 24;
   for (const bool uio : {false, true}) {
     opt.unknown_is_obstacle = uio;
     CorridorDecomposer<VoxelMap> dec(opt);
