@@ -72,7 +72,7 @@
 /// Holds a reference to the map, which must outlive it. Not thread-safe. No heap
 /// allocation per replan beyond the routes' vectors after the first few replans.
 
-#include <memory>
+#include <limits>
 #include <vector>
 
 #include "kinojgm/local/local_plan.hpp"
