@@ -63,6 +63,47 @@ TEST(Pipeline, TheSameFlightTwiceGivesTheSameLogBitForBit) {
   EXPECT_EQ(a->replans, b->replans);
 }
 
+TEST(Pipeline, AReplanOnTheWorkerThreadGivesTheSameFlightAsInTheStep) {
+  // The replan timing contract: a replan started at t takes effect at t + latency
+  // whether it ran on the worker or inside the step, so the flights agree bit for bit
+  // (the worker's inputs are fixed at its start, scans are queued meanwhile).
+  FlightScenario s = shortScenario(3);
+  s.time_limit = 12.0;
+  s.record = true;  // the runner reads plan() and map() on replan steps
+  PipelineOptions in_step = kinojgmPreset();
+  in_step.local.latency = 0.1;
+  PipelineOptions threaded = in_step;
+  threaded.replan_thread = true;
+  const Result<FlightResult> a = runFlight(s, in_step), b = runFlight(s, threaded);
+  ASSERT_TRUE(a && b) << a.message() << b.message();
+  ASSERT_EQ(a->log.size(), b->log.size());
+  int replanned = 0;
+  for (std::size_t i = 0; i < a->log.size(); ++i) {
+    ASSERT_EQ(a->log[i].p, b->log[i].p) << "sample " << i;
+    ASSERT_EQ(a->log[i].p_ref, b->log[i].p_ref) << "sample " << i;
+    ASSERT_EQ(a->log[i].replanned, b->log[i].replanned) << "sample " << i;
+    replanned += a->log[i].replanned;
+  }
+  EXPECT_EQ(a->replans, b->replans);
+  EXPECT_GT(replanned, 5);
+  EXPECT_EQ(a->record.replans.size(), b->record.replans.size());
+  // A replan takes effect one latency after it starts: never in the step that starts it.
+  const double period = in_step.control_period;
+  const std::size_t lag = static_cast<std::size_t>(std::lround(in_step.local.latency / period));
+  for (std::size_t i = 0; i + lag < a->log.size() && i < lag; ++i) EXPECT_FALSE(a->log[i].replanned) << "sample " << i;
+}
+
+TEST(Pipeline, AWorkerThreadWithoutLatencyIsRejected) {
+  PipelineOptions o = kinojgmPreset();
+  o.replan_thread = true;
+  o.local.latency = 0.0;
+  const Check c = o.validate();
+  EXPECT_EQ(c.status(), Status::kInvalidArgument);
+  EXPECT_NE(c.message().find("replan_thread"), std::string::npos) << c.message();
+  o.local.latency = o.control_period;
+  EXPECT_TRUE(o.validate()) << o.validate().message();
+}
+
 TEST(Pipeline, BadInputGivesAStatusAndChangesNothing) {
   Pipeline<VoxelMap, KinoJss<AltitudeBandMap<VoxelMap>>, NoResidual> p(wu2021Preset(), QuadrotorParams{});
   const auto hover = QuadrotorModel<double>::hoverState(Vec3(0, 0, 1.5));

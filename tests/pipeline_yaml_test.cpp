@@ -29,6 +29,7 @@ void eachField(F&& f, O&... o) {
   KF(disturbance_aware_planning);
   KF(disturbance_aware_control);
   KF(use_corridors);
+  KF(replan_thread);
   KF(control_period);
   KF(scan_period);
   KF(vehicle_radius);
@@ -363,6 +364,7 @@ PipelineOptions randomOptions(std::uint64_t seed) {
   o.residual.sparse.seed = r.rng();
   o.camera.seed = r.rng();
   o.mpc.dt = o.control_period;
+  if (o.replan_thread) o.local.latency = o.control_period * (1.0 + r.unit());  // the worker needs a period
   o.search.kino_jss.guide_stretch = 1.0 + r.unit();  // >= 1
   o.local.guide.heuristic_weight = 1.0 + r.unit();   // >= 1
   o.search.kino_rs.accel_levels = 7;  // odd

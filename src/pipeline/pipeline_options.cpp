@@ -27,6 +27,8 @@ Check PipelineOptions::validate() const {
   if (!pos(yaw_rate)) return bad("yaw_rate must be > 0");
   if (map.inflation < vehicle_radius) return bad("map.inflation must be >= vehicle_radius");
   if (std::abs(mpc.dt - control_period) > 1e-12) return bad("mpc.dt must equal control_period");
+  if (replan_thread && !(local.latency >= control_period))
+    return bad("replan_thread needs local.latency >= control_period (the time the worker has)");
   if (const Check c = nested("map", map.validate()); !c) return c;
   if (const Check c = nested("search", search.validate()); !c) return c;
   if (const Check c = nested("local", local.validate()); !c) return c;

@@ -433,6 +433,7 @@ void describe(V& v, PipelineOptions& o) {
   v("disturbance_aware_planning", o.disturbance_aware_planning);
   v("disturbance_aware_control", o.disturbance_aware_control);
   v("use_corridors", o.use_corridors);
+  v("replan_thread", o.replan_thread);
   v("control_period", o.control_period);
   v("scan_period", o.scan_period);
   v("vehicle_radius", o.vehicle_radius);

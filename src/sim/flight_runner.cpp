@@ -117,7 +117,7 @@ Result<FlightResult> fly(const FlightScenario& sc, const PipelineOptions& opt, c
   const int odo_every = std::max(1, static_cast<int>(std::lround(sc.odometry_period / dt)));
   const double mass = sc.plant.quad.mass;
   const int steps = static_cast<int>(std::ceil(sc.time_limit / dt));
-  std::vector<double> t_map, t_planner, t_corridor, t_mpc, t_step;
+  std::vector<double> t_map, t_planner, t_corridor, t_mpc, t_step, t_step_cpu;
   Eigen::Vector4d u = Eigen::Vector4d::Constant(sc.plant.quad.hoverThrust());
   double err_sum = 0.0, err_sq = 0.0, ef_sq = 0.0, next_progress = 0.0;
   int err_n = 0;
@@ -129,10 +129,8 @@ Result<FlightResult> fly(const FlightScenario& sc, const PipelineOptions& opt, c
     const double t = i * dt;
     if (i % control_every == 0) {
       if (i % scan_every == 0) {
-        Stopwatch sw;
         if (sensor.scan(world, plant.position(), plant.attitude(), &scan))
           static_cast<void>(pipeline.addDepthScan(scan.origin_W, scan.points_W));
-        t_map.push_back(sw.seconds());
       }
       if (sc.true_state) static_cast<void>(pipeline.setStateMeasurement(plant.state()));
       const PipelineStep& out = pipeline.step(t);
@@ -149,8 +147,11 @@ Result<FlightResult> fly(const FlightScenario& sc, const PipelineOptions& opt, c
       s.replanned = out.replanned;
       s.planner = out.replanned ? out.planner.status : Status::kOk;
       s.step_time = out.step_time_s;
+      s.step_cpu = out.step_cpu_s;
       if (out.replanned && out.planner.status != Status::kOk) ++result.replan_failures[std::string(toString(out.planner.status))];
+      if (out.map.time_s > 0.0) t_map.push_back(out.map.time_s);  // scan insertion, in whichever thread
       t_step.push_back(out.step_time_s);
+      t_step_cpu.push_back(out.step_cpu_s);
       t_mpc.push_back(out.mpc.time_s);
       if (out.replanned) {
         t_planner.push_back(out.planner.time_s);
@@ -192,6 +193,7 @@ Result<FlightResult> fly(const FlightScenario& sc, const PipelineOptions& opt, c
           result.record.replans.push_back(std::move(rp));
           FlightMapSnapshot m;
           m.t = t;
+          pipeline.waitForReplan();  // the map belongs to the planning cycle started in this step
           pipeline.map().occupiedCentres(pipeline.map().window(), &m.occupied);
           result.record.maps.push_back(std::move(m));
         }
@@ -245,6 +247,7 @@ Result<FlightResult> fly(const FlightScenario& sc, const PipelineOptions& opt, c
   result.corridor = stats(t_corridor);
   result.mpc = stats(t_mpc);
   result.step = stats(t_step);
+  result.step_cpu = stats(t_step_cpu);
   if (err_n > 0) {
     result.error_mean = err_sum / err_n;
     result.error_rmse = std::sqrt(err_sq / err_n);
@@ -300,16 +303,16 @@ Check FlightResult::writeCsv(const std::string& path) const {
   std::ofstream f(path);
   if (!f) return Error(Status::kIoError, "FlightResult::writeCsv: cannot open " + path);
   f << "t,x,y,z,vx,vy,vz,qw,qx,qy,qz,x_ref,y_ref,z_ref,ef_true_x,ef_true_y,ef_true_z,ef_est_x,ef_est_y,ef_est_z,"
-       "clearance,corridor_polytopes,replanned,planner_status,step_time\n";
+       "clearance,corridor_polytopes,replanned,planner_status,step_time,step_cpu\n";
   char buf[512];
   for (const FlightLogSample& s : log) {
     std::snprintf(buf, sizeof buf,
                   "%.3f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,"
-                  "%.4f,%d,%d,%s,%.6f\n",
+                  "%.4f,%d,%d,%s,%.6f,%.6f\n",
                   s.t, s.p.x(), s.p.y(), s.p.z(), s.v.x(), s.v.y(), s.v.z(), s.q.w(), s.q.x(), s.q.y(), s.q.z(),
                   s.p_ref.x(), s.p_ref.y(), s.p_ref.z(), s.e_f_true.x(), s.e_f_true.y(), s.e_f_true.z(), s.e_f_est.x(),
                   s.e_f_est.y(), s.e_f_est.z(), s.clearance, s.corridor_faces, s.replanned ? 1 : 0,
-                  std::string(toString(s.planner)).c_str(), s.step_time);
+                  std::string(toString(s.planner)).c_str(), s.step_time, s.step_cpu);
     f << buf;
   }
   if (!f) return Error(Status::kIoError, "FlightResult::writeCsv: write failed: " + path);
@@ -335,7 +338,7 @@ std::string FlightResult::summaryJson() const {
                 mean_speed, error_mean, error_rmse, error_max, e_f_rmse, replans, failed_replans, emergency_brakes,
                 escapes, safe_fallbacks, contract_violations, corridor_failures, mpc_failures);
   o << b << st("map", map) << ", " << st("planner", planner) << ", " << st("corridor", corridor) << ", "
-    << st("mpc", mpc) << ", " << st("step", step) << "}";
+    << st("mpc", mpc) << ", " << st("step", step) << ", " << st("step_cpu", step_cpu) << "}";
   return o.str();
 }
 

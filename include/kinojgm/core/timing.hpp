@@ -1,8 +1,10 @@
 #pragma once
 /// @file
-/// Wall-clock helpers for time budgets and statistics (std::chrono::steady_clock).
+/// Wall-clock helpers for time budgets and statistics (std::chrono::steady_clock), and
+/// the calling thread's CPU time (what a computation costs, whatever else runs).
 
 #include <chrono>
+#include <ctime>
 
 namespace kinojgm {
 
@@ -19,6 +21,26 @@ class Stopwatch {
 
  private:
   Clock::time_point start_;
+};
+
+/// Measures the CPU time the calling thread has used since construction (POSIX
+/// CLOCK_THREAD_CPUTIME_ID; elsewhere the process' std::clock). Unlike wall time it does
+/// not grow when other threads or processes take the core, so it is the measure of a
+/// control step's own cost on a loaded machine. Reported, never decided on.
+class ThreadCpuStopwatch {
+ public:
+  ThreadCpuStopwatch() : start_(now()) {}
+  double seconds() const { return now() - start_; }
+
+ private:
+  static double now() {
+#if defined(CLOCK_THREAD_CPUTIME_ID)
+    timespec ts{};
+    if (clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts) == 0) return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+#endif
+    return static_cast<double>(std::clock()) / CLOCKS_PER_SEC;
+  }
+  double start_;
 };
 
 /// A point in time after which a budgeted computation must stop. A non-positive

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
+#include <system_error>
 #include <type_traits>
 
 namespace kinojgm {
@@ -41,6 +42,13 @@ Pipeline<Map, Searcher, Residual>::Pipeline(const PipelineOptions& options, cons
 template <class Map, class Searcher, class Residual>
 Check Pipeline<Map, Searcher, Residual>::reset(const State& x0, double t) {
   if (!x0.allFinite() || !std::isfinite(t)) return Error(Status::kInvalidArgument, "Pipeline::reset: non-finite state or time");
+  waitForReplan();  // a cycle in flight is discarded
+  cycle_ = Cycle{};
+  scans_.clear();
+  plan_ = LocalPlan{};
+  planned_route_ = false;
+  map_time_s_ = map_cpu_s_ = 0.0;
+  direct_map_ = StageReport{};
   state_ = x0;
   have_measured_state_ = false;
   last_u_ = Thrusts::Constant(quad_.hoverThrust());
@@ -109,8 +117,29 @@ Check Pipeline<Map, Searcher, Residual>::addOdometry(const OdometryMeasurement& 
 
 template <class Map, class Searcher, class Residual>
 Check Pipeline<Map, Searcher, Residual>::addDepthScan(const Vec3& origin, const std::vector<Vec3>& points) {
-  Stopwatch sw;
   if (!origin.allFinite()) return Error(Status::kInvalidArgument, "Pipeline::addDepthScan: non-finite origin");
+  if (options_.local.latency > 0.0) {
+    for (const Vec3& q : points)
+      if (!q.allFinite()) return Error(Status::kInvalidArgument, "Pipeline::addDepthScan: non-finite point");
+    scans_.push_back(QueuedScan{origin, points});
+    return ok();
+  }
+  Stopwatch sw;
+  ThreadCpuStopwatch cpu;
+  StageReport r;
+  insertScan(origin, points, &r);
+  map_time_s_ += sw.seconds();
+  map_cpu_s_ += cpu.seconds();
+  direct_map_.status = r.status;
+  direct_map_.message = r.message;
+  direct_map_.time_s += r.time_s;
+  return r.status == Status::kOk ? ok() : Error(r.status, r.message);
+}
+
+template <class Map, class Searcher, class Residual>
+void Pipeline<Map, Searcher, Residual>::insertScan(const Vec3& origin, const std::vector<Vec3>& points,
+                                                   StageReport* report) {
+  Stopwatch sw;
   Check result = ok();
   for (VoxelMap* m : {&main_map_, &rescue_map_}) {
     if (const Check c = m->recenter(origin); !c) {
@@ -120,10 +149,9 @@ Check Pipeline<Map, Searcher, Residual>::addDepthScan(const Vec3& origin, const 
     const auto ins = m->insertPointCloud(origin, points);
     if (!ins) result = Error(ins.status(), ins.message());
   }
-  out_.map.status = result.status();
-  out_.map.message = result.message();
-  out_.map.time_s += sw.seconds();
-  return result;
+  report->status = result.status();
+  report->message = result.message();
+  report->time_s += sw.seconds();
 }
 
 template <class Map, class Searcher, class Residual>
@@ -135,21 +163,16 @@ Check Pipeline<Map, Searcher, Residual>::setStateMeasurement(const State& x) {
 }
 
 template <class Map, class Searcher, class Residual>
-void Pipeline<Map, Searcher, Residual>::updateCorridor() {
-  corridor_ = Corridor{};
-  if (!options_.use_corridors) {
-    out_.corridor = StageReport{};
-    return;
-  }
+void Pipeline<Map, Searcher, Residual>::decompose(const Route& route, Corridor* corridor, StageReport* report) {
+  *corridor = Corridor{};
+  *report = StageReport{};
+  if (!options_.use_corridors) return;
   Stopwatch sw;
-  const Status s = decomposer_.decompose(route_, main_map_, &corridor_);
-  out_.corridor.status = s;
-  out_.corridor.message = s == Status::kOk ? std::string() : decomposer_.message();
-  out_.corridor.time_s = sw.seconds();
-  if (s != Status::kOk) {
-    ++counters_.corridor_failures;
-    corridor_ = Corridor{};
-  }
+  const Status s = decomposer_.decompose(route, main_map_, corridor);
+  report->status = s;
+  report->message = s == Status::kOk ? std::string() : decomposer_.message();
+  report->time_s = sw.seconds();
+  if (s != Status::kOk) *corridor = Corridor{};
 }
 
 template <class Map, class Searcher, class Residual>
@@ -184,10 +207,147 @@ void Pipeline<Map, Searcher, Residual>::reference(double t) {
 }
 
 template <class Map, class Searcher, class Residual>
+void Pipeline<Map, Searcher, Residual>::startCycle(double t, const KinoState& s, const Vec3& e_plan) {
+  Cycle& c = cycle_;
+  c.active = true;
+  c.t = t;
+  c.t_adopt = t + options_.local.latency;
+  c.s = s;
+  c.goal = goal_;
+  c.have_goal = have_goal_;
+  c.e_plan = e_plan;
+  c.e_f = e_f_;
+  c.scans.swap(scans_);
+  scans_.clear();
+  c.replanned = c.escaped = c.new_route = c.new_look = false;
+  c.map = c.planner = c.corridor_report = StageReport{};
+  c.counters = Counters{};
+  if (options_.replan_thread) {
+    try {
+      worker_ = std::thread([this] { runCycle(); });
+      return;
+    } catch (const std::system_error&) {
+      // No thread to be had: the same cycle in this step (the flight does not change).
+    }
+  }
+  runCycle();
+}
+
+template <class Map, class Searcher, class Residual>
+void Pipeline<Map, Searcher, Residual>::runCycle() {
+  // Runs on the worker with replan_thread: touches the maps, the planners, the
+  // decomposer, escape_until_, planned_route_ and cycle_'s outputs only.
+  Cycle& c = cycle_;
+  for (const QueuedScan& q : c.scans) insertScan(q.origin, q.points, &c.map);
+  c.scans.clear();
+  if (!c.have_goal) return;
+  if (planned_route_ && !(c.t >= escape_until_ && planner_.replanDue(c.t))) return;
+  Stopwatch sw;
+  const double t = c.t;
+  const KinoState& s = c.s;
+  const Vec3& p = s.p;
+  const LocalPlan& plan = planner_.replan(t, s, c.goal, c.e_plan);
+  c.replanned = true;
+  ++c.counters.replans;
+  if (!plan.ok()) ++c.counters.failed_replans;
+  c.planner.status = plan.status;
+  c.planner.message = plan.message;
+  // The planner's contract, checked independently of how it got there (counted).
+  if (plan.replaced && !plan.emergency_brake && !planner_.checkSafe(plan.committed, p)) ++c.counters.contract_violations;
+  if (plan.emergency_brake) ++c.counters.emergency_brakes;
+  if (plan.safe_fallback) ++c.counters.safe_fallbacks;
+  auto useRoute = [&](const Route& route, double t0, bool with_corridor) {
+    c.route = route;
+    c.route_t0 = t0;
+    c.new_route = true;
+    c.corridor = Corridor{};
+    if (!with_corridor) return;
+    decompose(c.route, &c.corridor, &c.corridor_report);
+    if (c.corridor_report.status != Status::kOk) ++c.counters.corridor_failures;
+  };
+  bool adopted = false;
+  if (!plan.ok() && plan.status == Status::kStartInCollision) {
+    // Inside the main margin: plan out on the rescue map, from the measured state.
+    rescue_planner_.reset();
+    const LocalPlan& rescue = rescue_planner_.replan(t, s, c.goal, c.e_plan);
+    if (rescue.ok()) {
+      useRoute(rescue.committed, rescue.t_start, true);
+      planner_.reset();  // the main planner starts from the measured state again
+      escape_until_ = t + options_.local.min_replan_period;
+      ++c.counters.rescues;
+      adopted = true;
+      c.look = rescue.look;
+      c.new_look = true;
+    }
+  }
+  if (!adopted && (plan.emergency_brake || (!plan.ok() && planner_.committedIsBrake()))) {
+    // No safe route: rather than the planner's straight brake, move to the nearest
+    // voxel free in the band, never closer to an obstacle than now; inside the margin
+    // (or outside the band) even a best-effort escape beats holding there in wind.
+    EscapeResult escape = planEscape(main_band_, s, c.e_f, options_.escape);
+    if (escape.route.empty()) escape = planEscape(rescue_band_, s, c.e_f, options_.escape);
+    const bool inside = !main_band_.isFree(p, true);
+    if (!escape.route.empty() && (escape.ok() || inside)) {
+      useRoute(escape.route, t, false);  // an escape starts inside a margin by definition: no corridor
+      planner_.reset();                  // the next replan starts from the measured state
+      escape_until_ = t + options_.escape.min_duration;
+      ++c.counters.escapes;
+      c.escaped = adopted = true;
+    }
+  }
+  if (!adopted && (plan.replaced || !planned_route_)) useRoute(plan.committed, plan.t_start, true);
+  planned_route_ = true;
+  if (plan.ok()) {
+    c.look = plan.look;
+    c.new_look = true;
+  }
+  c.plan = plan;
+  c.planner.time_s = sw.seconds();
+}
+
+template <class Map, class Searcher, class Residual>
+void Pipeline<Map, Searcher, Residual>::adoptCycle() {
+  waitForReplan();
+  Cycle& c = cycle_;
+  c.active = false;
+  PipelineStep& out = out_;
+  if (options_.local.latency > 0.0) out.map = c.map;
+  if (c.replanned) {
+    out.replanned = true;
+    out.planner = c.planner;
+    out.escaped = c.escaped;
+    plan_ = c.plan;
+    have_route_ = true;
+  }
+  if (c.new_route) {
+    route_ = c.route;
+    route_t0_ = c.route_t0;
+    corridor_ = c.corridor;
+    out.corridor = c.corridor_report;
+  }
+  if (c.new_look) look_ = c.look;
+  const Counters& d = c.counters;
+  Counters& n = counters_;
+  n.replans += d.replans;
+  n.failed_replans += d.failed_replans;
+  n.emergency_brakes += d.emergency_brakes;
+  n.escapes += d.escapes;
+  n.safe_fallbacks += d.safe_fallbacks;
+  n.contract_violations += d.contract_violations;
+  n.corridor_failures += d.corridor_failures;
+  n.mpc_failures += d.mpc_failures;
+  n.estimator_rejections += d.estimator_rejections;
+  n.rescues += d.rescues;
+}
+
+template <class Map, class Searcher, class Residual>
 const PipelineStep& Pipeline<Map, Searcher, Residual>::step(double t) {
   Stopwatch total;
+  ThreadCpuStopwatch total_cpu;
   PipelineStep& out = out_;
   out.replanned = out.escaped = false;
+  out.map = direct_map_;  // the scans inserted since the last step (latency 0)
+  direct_map_ = StageReport{};
   out.planner = StageReport{};
   out.mpc = StageReport{};
   out.estimator = StageReport{};
@@ -212,62 +372,13 @@ const PipelineStep& Pipeline<Map, Searcher, Residual>::step(double t) {
   const Vec3 p = state_.template head<3>();
   const Vec3 v = state_.template segment<3>(3);
 
-  // Replan when due.
-  if (have_goal_ && (!have_route_ || (t >= escape_until_ && planner_.replanDue(t)))) {
-    Stopwatch sw;
-    const KinoState s{p, v};
-    const LocalPlan& plan = planner_.replan(t, s, goal_, e_plan);
-    out.replanned = true;
-    ++counters_.replans;
-    if (!plan.ok()) ++counters_.failed_replans;
-    out.planner.status = plan.status;
-    out.planner.message = plan.message;
-    if (plan.replaced && !plan.emergency_brake && !planner_.checkSafe(plan.committed, p)) ++counters_.contract_violations;
-    if (plan.emergency_brake) ++counters_.emergency_brakes;
-    if (plan.safe_fallback) ++counters_.safe_fallbacks;
-    bool adopted = false;
-    if (!plan.ok() && plan.status == Status::kStartInCollision) {
-      // Inside the main margin: plan out on the rescue map, from the measured state.
-      rescue_planner_.reset();
-      const LocalPlan& rescue = rescue_planner_.replan(t, s, goal_, e_plan);
-      if (rescue.ok()) {
-        route_ = rescue.committed;
-        route_t0_ = rescue.t_start;
-        planner_.reset();  // the main planner starts from the measured state again
-        escape_until_ = t + options_.local.min_replan_period;
-        ++counters_.rescues;
-        adopted = true;
-        look_ = rescue.look;
-        updateCorridor();
-      }
-    }
-    if (!adopted && (plan.emergency_brake || (!plan.ok() && planner_.committedIsBrake()))) {
-      // No safe route: rather than the planner's straight brake, move to the nearest
-      // voxel free in the band, never closer to an obstacle than now; inside the margin
-      // (or outside the band) even a best-effort escape beats holding there in wind.
-      EscapeResult escape = planEscape(main_band_, s, e_f_, options_.escape);
-      if (escape.route.empty()) escape = planEscape(rescue_band_, s, e_f_, options_.escape);
-      const bool inside = !main_band_.isFree(p, true);
-      if (!escape.route.empty() && (escape.ok() || inside)) {
-        route_ = escape.route;
-        route_t0_ = t;
-        planner_.reset();  // the next replan starts from the measured state
-        escape_until_ = t + options_.escape.min_duration;
-        ++counters_.escapes;
-        out.escaped = adopted = true;
-        corridor_ = Corridor{};  // an escape starts inside a margin by definition
-      }
-    }
-    if (!adopted && (plan.replaced || !have_route_)) {
-      route_ = plan.committed;
-      route_t0_ = plan.t_start;
-      out.planner.time_s = sw.seconds();
-      updateCorridor();
-    }
-    have_route_ = true;
-    if (plan.ok()) look_ = plan.look;
-    if (out.planner.time_s == 0.0) out.planner.time_s = sw.seconds();
-  } else if (!have_route_) {
+  // The planning cycle: adopt the one in flight when it takes effect, start the next.
+  if (cycle_.active && t >= cycle_.t_adopt - 1e-9) adoptCycle();
+  if (!cycle_.active) {
+    startCycle(t, KinoState{p, v}, e_plan);
+    if (options_.local.latency <= 0.0) adoptCycle();  // takes effect at once
+  }
+  if (!have_route_) {  // no route yet: hover where it is
     route_.reset(p);
     route_t0_ = t;
   }
@@ -294,8 +405,9 @@ const PipelineStep& Pipeline<Map, Searcher, Residual>::step(double t) {
   if (sol.status != Status::kOk) ++counters_.mpc_failures;
   out.thrusts = sol.u0;
   last_u_ = sol.u0;
-  out.step_time_s = total.seconds() + out.map.time_s;
-  out.map.time_s = 0.0;  // the scans since the last step were counted in this one
+  out.step_time_s = total.seconds() + map_time_s_;  // with the scans inserted since the last step
+  out.step_cpu_s = total_cpu.seconds() + map_cpu_s_;
+  map_time_s_ = map_cpu_s_ = 0.0;
   have_measured_state_ = false;
   return out;
 }

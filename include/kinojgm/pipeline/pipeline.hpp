@@ -1,6 +1,7 @@
 #pragma once
 /// @file
-/// Pipeline: the KinoJGM system composed, with no middleware and no threads:
+/// Pipeline: the KinoJGM system composed, with no middleware and no threads (unless
+/// `replan_thread` asks for one worker, see "Replan timing"):
 ///
 ///   addDepthScan -> VoxelMap (two inflations, recentred on the vehicle, seen through
 ///   the altitude band) -> LocalPlanner<Searcher> (whole / safe / committed routes,
@@ -11,11 +12,31 @@
 ///   the learnt model does not explain and the two do not count drag twice).
 ///
 /// Call order per control period: the sensor inputs as they arrive (each validated,
-/// timestamped, in time order), then step(t). step() replans when the local planner
-/// says it is due (LocalPlanner::replanDue: near the commit point, after
-/// local.max_replan_period, or at once when the committed route is blocked), builds the
-/// corridor of a new committed route, and runs one MPC real-time iteration on the
-/// reference sampled from the route it tracks.
+/// timestamped, in time order), then step(t). step() starts a replan when the local
+/// planner says it is due (LocalPlanner::replanDue: near the commit point, after
+/// local.max_replan_period, or at once when the committed route is blocked); a replan
+/// (local planner, then the corridor of its committed route) started at t takes effect
+/// at the first step at or after t + local.latency, and step() runs one MPC real-time
+/// iteration on the reference sampled from the route it tracks.
+///
+/// **Replan timing** (FASTER's scheme, a planning thread beside the control thread):
+/// the map updates and the planning decisions run in *planning cycles*. A cycle
+/// started at step t inserts the depth scans that arrived since the last cycle, asks
+/// the local planner whether a replan is due and runs it (with the rescue, escape and
+/// brake decisions below and the corridor of the new route), all from the inputs of t
+/// (state, goal, e_f); what it decided takes effect at the first step at or after
+/// t + local.latency, and the next cycle starts there. With local.latency = 0 a cycle
+/// runs in every step and takes effect at once (scans are inserted when they arrive).
+/// With local.latency > 0 the planner plans from where the committed route will be at
+/// t + latency (the new committed route keeps the old one up to there, so the switch
+/// is seamless); with `replan_thread` the cycle runs on a worker thread meanwhile, which
+/// takes the map and the planning out of the control step (step() then costs the
+/// estimator and the MPC), and without it inside the step that starts it. Both give the
+/// same flight bit for bit: the cycle's inputs are fixed when it starts and nothing
+/// depends on when it finishes (step() waits for it at the adoption time if it is
+/// late). The maps and the planners belong to the cycle: read map() and planner() only
+/// after waitForReplan() (or when replanInFlight() is false); plan() is the adopted
+/// plan and may be read at any time.
 ///
 /// **What the vehicle does when a stage fails** (one place, tested in pipeline_test):
 /// - map: a scan that cannot be inserted (origin outside the window, NaN points) is
@@ -49,6 +70,7 @@
 
 #include <limits>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "kinojgm/core/result.hpp"
@@ -81,10 +103,14 @@ struct PipelineStep {
   Eigen::Vector4d thrusts{Eigen::Vector4d::Zero()};  ///< Rotor thrusts to apply [N].
   MpcReferencePoint reference{};                     ///< The reference of the current stage.
   Vec3 e_f{Vec3::Zero()};                            ///< Disturbance estimate used [m/s^2].
-  bool replanned{false};                             ///< A replan ran in this step.
+  bool replanned{false};                             ///< A replan took effect in this step.
   bool escaped{false};                               ///< An escape route was adopted.
+  /// map: the scans inserted for this step (latency 0: since the last step; otherwise
+  /// those of the cycle that took effect here); planner, corridor: the replan that took
+  /// effect here.
   StageReport map, estimator, planner, corridor, mpc;
-  double step_time_s{0.0};                           ///< Wall time of step() [s].
+  double step_time_s{0.0};                           ///< Wall time of step() [s], with the scans inserted since the last one.
+  double step_cpu_s{0.0};                            ///< The same, CPU time of the calling thread [s].
 };
 
 template <class Map = VoxelMap, class Searcher = KinoJss<AltitudeBandMap<Map>>, class Residual = ResidualModel>
@@ -99,6 +125,7 @@ class Pipeline {
   Pipeline(const PipelineOptions& options, const QuadrotorParams& quad, Residual residual = Residual{});
   Pipeline(const Pipeline&) = delete;  // the planners point at the maps
   Pipeline& operator=(const Pipeline&) = delete;
+  ~Pipeline() { waitForReplan(); }
 
   /// Starts at state x0 (hover thrusts assumed) at time t with the estimator initialised
   /// there. kInvalidArgument for a non-finite state.
@@ -109,7 +136,10 @@ class Pipeline {
   Check addImu(const ImuSample& imu);
   /// A pose (and optionally velocity) fix for the estimator.
   Check addOdometry(const OdometryMeasurement& z);
-  /// A depth scan in the world frame: the maps recentre on `origin` and insert it.
+  /// A depth scan in the world frame: the maps recentre on `origin` and insert it. With
+  /// local.latency > 0 the scan is queued (copied) for the next planning cycle and its
+  /// insertion status is reported in the map stage of the step where that cycle takes
+  /// effect; kInvalidArgument at once for a non-finite origin or point.
   Check addDepthScan(const Vec3& origin, const std::vector<Vec3>& points);
   /// A full-state measurement (motion capture, or the simulator's truth): step() then
   /// tracks from it instead of the estimator's state (e_f still comes from the source
@@ -117,12 +147,20 @@ class Pipeline {
   Check setStateMeasurement(const State& x);
   /// One control period at time t.
   const PipelineStep& step(double t);
+  /// A planning cycle was started and has not taken effect yet.
+  bool replanInFlight() const { return cycle_.active; }
+  /// Waits until the worker (if any) has finished the cycle in flight; its result
+  /// still takes effect at its adoption time. After this, planner() and map() may be
+  /// read until the next step().
+  void waitForReplan() {
+    if (worker_.joinable()) worker_.join();
+  }
 
   // ---- what it holds ----
   const PipelineOptions& options() const { return options_; }
   const VoxelMap& map() const { return main_map_; }
   const LocalPlanner<Band, Searcher>& planner() const { return planner_; }
-  const LocalPlan& plan() const { return planner_.plan(); }
+  const LocalPlan& plan() const { return plan_; }  ///< The last replan that took effect.
   const Route& route() const { return route_; }  ///< What the MPC tracks now.
   double routeStart() const { return route_t0_; }
   const Corridor& corridor() const { return corridor_; }
@@ -141,7 +179,37 @@ class Pipeline {
 
  private:
   void reference(double t);
-  void updateCorridor();
+  /// Decomposes `route` into `*corridor` (empty unless use_corridors), reporting to `*report`.
+  void decompose(const Route& route, Corridor* corridor, StageReport* report);
+  void insertScan(const Vec3& origin, const std::vector<Vec3>& points, StageReport* report);
+  void startCycle(double t, const KinoState& s, const Vec3& e_plan);
+  void runCycle();  // the worker's part: maps, planners, decomposer, nothing of the control side
+  void adoptCycle();
+
+  struct QueuedScan {
+    Vec3 origin;
+    std::vector<Vec3> points;
+  };
+  /// One planning cycle (see "Replan timing"): its inputs, fixed when it starts, and
+  /// what it decided, applied when it takes effect.
+  struct Cycle {
+    bool active{false};
+    double t{0.0}, t_adopt{0.0};
+    KinoState s{};
+    Vec3 goal{Vec3::Zero()};
+    bool have_goal{false};
+    Vec3 e_plan{Vec3::Zero()}, e_f{Vec3::Zero()};
+    std::vector<QueuedScan> scans;
+    // What it decided.
+    bool replanned{false}, escaped{false}, new_route{false}, new_look{false};
+    Route route;
+    double route_t0{0.0};
+    Corridor corridor;
+    Vec3 look{Vec3::Zero()};
+    LocalPlan plan;
+    StageReport map, planner, corridor_report;
+    Counters counters;
+  };
 
   PipelineOptions options_;
   QuadrotorParams quad_;
@@ -162,7 +230,6 @@ class Pipeline {
   Route route_;
   double route_t0_{0.0};
   bool have_route_{false};
-  double escape_until_{-std::numeric_limits<double>::infinity()};
   Vec3 goal_{Vec3::Zero()};
   bool have_goal_{false};
   State state_{State::Zero()};
@@ -173,9 +240,18 @@ class Pipeline {
   Vec3 e_f_filter_{Vec3::Zero()}; ///< kImuFilter's estimate [m/s^2].
   double last_imu_t_{-1.0};
   double yaw_{0.0}, yaw_rate_{0.0};
+  double map_time_s_{0.0}, map_cpu_s_{0.0};  ///< Scans inserted since the last step (latency 0) [s].
+  StageReport direct_map_;                   ///< Their report.
   Vec3 look_{Vec3::Zero()};
   std::vector<MpcReferencePoint> ref_;
   const MpcSolution* solution_{nullptr};
+  Cycle cycle_;
+  std::thread worker_;
+  std::vector<QueuedScan> scans_;  ///< For the next cycle.
+  LocalPlan plan_;
+  // The cycle's own state (see runCycle).
+  bool planned_route_{false};
+  double escape_until_{-std::numeric_limits<double>::infinity()};
 };
 
 }  // namespace kinojgm

@@ -53,6 +53,13 @@ struct PipelineOptions {
   bool disturbance_aware_control{true};
   /// The MPC is constrained to the committed route's corridor polytopes.
   bool use_corridors{true};
+  /// Run each replan (local planner and corridor) on a worker thread while the control
+  /// steps go on. A replan started at t always takes effect at the first step at or after
+  /// t + local.latency (the planner plans from where the committed route will be then),
+  /// threaded or not, so the flight is the same bit for bit either way; the thread only
+  /// takes the replan's time out of the control step. Needs local.latency >=
+  /// control_period. Off: the replan runs inside the step that starts it.
+  bool replan_thread{false};
 
   // ---- rates and vehicle ----
   double control_period{0.05};  ///< MPC period [s] (the paper's T_s), > 0.

@@ -88,6 +88,7 @@ struct FlightLogSample {
   Status planner{Status::kOk};   ///< Status of the replan in this step (kOk when none ran).
   bool replanned{false};
   double step_time{0.0};         ///< Pipeline::step wall time [s].
+  double step_cpu{0.0};          ///< Pipeline::step CPU time of the control thread [s].
 };
 
 /// The outcome of one flight.
@@ -106,7 +107,12 @@ struct FlightResult {
   int contract_violations{0}, corridor_failures{0}, mpc_failures{0}, estimator_rejections{0};
   int rescues{0};                ///< Routes planned on the rescue map from inside the main margin.
   std::map<std::string, int> replan_failures;  ///< By status name.
-  StageTimes map, planner, corridor, mpc, step;
+  /// Wall times of the pipeline's stages: `map` the insertion of each batch of scans (the
+  /// simulated camera's rendering is not in it), `planner` and `corridor` per replan
+  /// (in whichever thread ran them); `step` is the whole Pipeline::step() (with the scans
+  /// inserted since the last one), `step_cpu` the same in the control thread's CPU time
+  /// (with `replan_thread`, the map and the replans run on the worker and are not in it).
+  StageTimes map, planner, corridor, mpc, step, step_cpu;
   std::vector<FlightLogSample> log;
   std::vector<Vec3> path;        ///< True positions, every control period.
   FlightRecord record;           ///< Filled when FlightScenario::record (io/flight_json.hpp, io/flight_html.hpp).
