@@ -70,6 +70,7 @@ void bindMap(py::module_& m);
 void bindSearch(py::module_& m);
 void bindGaussianProcesses(py::module_& m);
 void bindModelAndMpc(py::module_& m);
+void bindFlight(py::module_& m);
 
 }  // namespace python
 }  // namespace kinojgm

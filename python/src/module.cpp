@@ -1,6 +1,7 @@
 // The kinojgm Python module (pybind11): numpy arrays in and out, SI units. The
 // extension is kinojgm._kinojgm; python/kinojgm/__init__.py re-exports it. One
-// source file per kinojgm module: world.cpp, map.cpp, search.cpp, gp.cpp, mpc.cpp.
+// source file per kinojgm module: world.cpp, map.cpp, search.cpp, gp.cpp, mpc.cpp,
+// flight.cpp (the closed loop: FlightScenario, PipelineOptions, run_flight).
 //
 // Errors: a C++ Status becomes a Python exception only at this boundary (errors.cpp).
 // kinojgm.Error is the base; each status has its subclass named after it
@@ -13,7 +14,8 @@
 
 PYBIND11_MODULE(_kinojgm, m) {
   using namespace kinojgm::python;
-  m.doc() = "kinojgm: quadrotor route search, GP models and MPC (C++ core; SI units, numpy arrays).";
+  m.doc() = "kinojgm: quadrotor route search, GP models, MPC and the closed-loop flight simulator (C++ core; SI units, "
+            "numpy arrays).";
   m.attr("__version__") = KINOJGM_VERSION;
   registerErrors(m);
   bindWorld(m);
@@ -21,5 +23,6 @@ PYBIND11_MODULE(_kinojgm, m) {
   bindSearch(m);
   bindGaussianProcesses(m);
   bindModelAndMpc(m);
+  bindFlight(m);
 }
 

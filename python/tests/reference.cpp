@@ -2,7 +2,8 @@
 // measurement. It runs fixed computations on inputs that python/tests/scenario.py
 // builds identically from Python, and prints the results as JSON.
 //
-//   kinojgm_py_reference                       the reference results
+//   kinojgm_py_reference                       the reference results (with one short
+//                                              closed-loop flight)
 //   kinojgm_py_reference --bench R             also the median times of R repetitions of
 //                                              one KinoJss search and of 50 Mpc steps
 #include <algorithm>
@@ -73,6 +74,22 @@ std::vector<MpcReferencePoint> hoverReference(int N) {
   for (auto& p : r) p.p = Vec3(0.0, 0.0, 1.0);
   return r;
 }
+// A short closed-loop flight (scenario.py: flight_scenario, flight_options): the
+// KinoJGM preset with the nominal NMPC (no identification flight), 9 m through a sparse
+// forest in wind, 12 s at most.
+FlightScenario flightScenario() {
+  FlightScenario s = FlightScenario::forestScenario(40, 2, Vec3(0.0, 1.0, 0.0));
+  s.start = Vec3(-6.0, -6.0, 1.5);
+  s.goal = Vec3(3.0, 3.0, 1.5);
+  s.time_limit = 12.0;
+  return s;
+}
+PipelineOptions flightOptions() {
+  PipelineOptions o = kinojgmPreset();
+  o.controller = ControllerKind::kNmpc;
+  return o;
+}
+
 Mpc<>::State mpcStart() { return QuadrotorModel<double>::hoverState(Vec3(0.2, -0.1, 0.9)); }
 
 double medianOf(std::vector<double> v) {
@@ -151,6 +168,24 @@ int main(int argc, char** argv) {
     for (int i = 0; i < 4; ++i) u0s.push_back(s.u0(i));
   }
   out["mpc_u0"] = u0s;
+
+  if (bench == 0) {
+    const Result<FlightResult> f = runFlight(flightScenario(), flightOptions());
+    if (!f) {
+      std::cerr << "flight: " << f << "\n";
+      return 1;
+    }
+    const Vec3 p_end = f->log.back().p;
+    out["flight"] = {{"success", f->success},
+                     {"reason", f->reason},
+                     {"flight_time", f->flight_time},
+                     {"samples", f->log.size()},
+                     {"replans", f->replans},
+                     {"path_length", f->path_length},
+                     {"min_clearance", f->min_clearance},
+                     {"e_f_rmse", f->e_f_rmse},
+                     {"final_p", {p_end.x(), p_end.y(), p_end.z()}}};
+  }
 
   if (bench > 0) {
     using Clock = std::chrono::steady_clock;

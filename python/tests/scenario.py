@@ -1,6 +1,7 @@
 """The inputs of python/tests/reference.cpp, built the same way from Python.
 Every constant here mirrors one there (forestParams, mapParams, searchParams,
-kStart, kGoal, kWind, gpData, hoverReference, mpcStart)."""
+kStart, kGoal, kWind, gpData, hoverReference, mpcStart, flightScenario,
+flightOptions)."""
 
 import numpy as np
 
@@ -64,3 +65,19 @@ def hover_reference(horizon):
 
 def mpc_start():
     return kinojgm.QuadrotorModel.hover_state([0.2, -0.1, 0.9])
+
+
+def flight_scenario():
+    """flightScenario() of reference.cpp: 9 m through 40 trunks in wind, 12 s at most."""
+    s = kinojgm.FlightScenario.forest_scenario(40, 2, [0.0, 1.0, 0.0])
+    s.start = [-6.0, -6.0, 1.5]
+    s.goal = [3.0, 3.0, 1.5]
+    s.time_limit = 12.0
+    return s
+
+
+def flight_options():
+    """flightOptions() of reference.cpp: the KinoJGM preset with the nominal NMPC."""
+    o = kinojgm.PipelineOptions.preset("kinojgm")
+    o.controller = "nmpc"
+    return o
