@@ -1,4 +1,5 @@
-"""kinojgm from Python: quadrotor route search, GP residual models and MPC.
+"""kinojgm from Python: quadrotor route search, GP residual models, MPC and the
+closed-loop flight simulator (``run_flight(FlightScenario, PipelineOptions)``).
 
 The C++ library does the work; this package exposes it with numpy arrays in and
 out and SI units (m, s, N, rad; world frame ENU, z up; quaternions (w, x, y, z)).
@@ -12,7 +13,8 @@ named after it, whose message is the C++ message:
     MaxIterations, NumericalError, IoError (also an OSError), ParseError
 
 Calls whose C++ counterpart returns a Check or Result raise on failure
-(constructors with invalid options, fit, predict, save/load, set_reference...).
+(constructors with invalid options, fit, predict, save/load, set_reference,
+run_flight, PipelineOptions.preset / load_yaml / save_yaml...).
 Searches and MPC steps return their result whatever the algorithm's outcome
 (``result.status``, ``result.ok``; a SearchResult or GridPath also has
 ``raise_for_status()``) and raise only ``InvalidArgument``, for input they cannot

@@ -2,6 +2,9 @@
 (reference.cpp), PipelineOptions presets and YAML, and bad input raising."""
 
 import math
+import os
+import subprocess
+import sys
 import threading
 
 import numpy as np
@@ -155,3 +158,19 @@ def test_bad_scenario_raises_invalid_argument():
         kinojgm.run_flight(scenario.flight_scenario(), o)
     with pytest.raises(kinojgm.InvalidArgument, match="band_min"):
         o.validate()
+
+
+def test_plan_and_fly_example_runs_and_writes_its_png(tmp_path):
+    """examples/python/plan_and_fly.py end to end, on a sparse forest (about 10 s)."""
+    example = os.path.join(os.path.dirname(__file__), "..", "..", "examples", "python", "plan_and_fly.py")
+    out = tmp_path / "plan.png"
+    run = subprocess.run([sys.executable, example, "--obstacles", "40", "--out", str(out)],
+                         capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stderr
+    assert "closed loop (kinojgm): goal reached" in run.stdout
+    try:
+        import matplotlib  # noqa: F401
+    except ImportError:
+        assert "matplotlib is not installed" in run.stdout
+    else:
+        assert out.stat().st_size > 10000
