@@ -7,6 +7,7 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include <cstring>
 #include <string>
 #include <utility>
 #include <vector>
@@ -55,6 +56,30 @@ inline std::vector<Vec3> toPoints(const Eigen::Ref<const RowMatrixX3>& P) {
   std::vector<Vec3> out(static_cast<std::size_t>(P.rows()));
   for (Eigen::Index i = 0; i < P.rows(); ++i) out[static_cast<std::size_t>(i)] = P.row(i).transpose();
   return out;
+}
+
+/// A 3-vector argument: a float64 numpy array of 3 elements is read directly (the
+/// Eigen caster goes through numpy's PyArray_CopyInto, a few microseconds per argument
+/// when the caches are cold); anything else (lists, other dtypes) through the Eigen
+/// caster. None gives `fallback`. Raises TypeError naming `what` for anything that is
+/// not 3 numbers.
+inline Vec3 toVec3(py::handle h, const char* what, const Vec3& fallback = Vec3::Zero()) {
+  if (h.is_none()) return fallback;
+  if (py::isinstance<py::array_t<double>>(h)) {
+    const auto a = py::reinterpret_borrow<py::array>(h);
+    if (a.ndim() == 1 && a.shape(0) == 3) {
+      const char* d = static_cast<const char*>(a.data());
+      const py::ssize_t s = a.strides(0);
+      Vec3 v;
+      for (int k = 0; k < 3; ++k) std::memcpy(&v(k), d + k * s, sizeof(double));
+      return v;
+    }
+  }
+  try {
+    return h.cast<Vec3>();
+  } catch (const py::cast_error&) {
+    throw py::type_error(std::string(what) + ": expected 3 numbers");
+  }
 }
 
 /// (w, x, y, z) as a quaternion.

@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include "kinojgm/map.hpp"
 #include "kinojgm/search.hpp"
@@ -42,12 +43,15 @@ static py::dict sampleRoute(const Route& r, double dt) {
   return py::dict("t"_a = t, "p"_a = p, "v"_a = v, "a"_a = a, "a_cmd"_a = ac);
 }
 
+// The arguments as handles (toVec3): the conversion is most of what a search call
+// costs over the same call from C++ (benchmarks/binding_overhead.py).
 template <class Searcher>
-SearchResult runSearch(Searcher& s, const Vec3& start_p, const Vec3& start_v, const Vec3& goal, const Vec3& disturbance) {
+SearchResult runSearch(Searcher& s, py::handle start_p, py::handle start_v, py::handle goal, py::handle disturbance) {
   KinoState start;
-  start.p = start_p;
-  start.v = start_v;
-  SearchResult r = s.search(start, goal, disturbance);
+  start.p = toVec3(start_p, "start", Vec3::Constant(std::numeric_limits<double>::quiet_NaN()));
+  start.v = toVec3(start_v, "start_velocity");
+  const Vec3 g = toVec3(goal, "goal", Vec3::Constant(std::numeric_limits<double>::quiet_NaN()));
+  SearchResult r = s.search(start, g, toVec3(disturbance, "disturbance"));
   if (r.status == Status::kInvalidArgument) raise(r.status, r.message);
   return r;
 }
@@ -61,11 +65,12 @@ void bindSearcher(py::module_& m, const char* name, const char* doc) {
            }),
            "map"_a, "params"_a = SearchParams(), py::keep_alive<1, 2>(),
            "A searcher on `map` (kept alive by the searcher; it must not move). Workspaces are allocated once.")
-      .def("search", &runSearch<Searcher>, "start"_a, "start_velocity"_a = Vec3::Zero().eval(), "goal"_a,
-           "disturbance"_a = Vec3::Zero().eval(),
-           "Searches a route from start [m] with start_velocity [m/s] to rest at goal [m] under the "
-           "disturbance acceleration e_f [m/s^2]. Returns a SearchResult (NoPath and Timeout are results, "
-           "not exceptions); raises kinojgm.InvalidArgument for non-finite input.");
+      .def("search", &runSearch<Searcher>, "start"_a, "start_velocity"_a = py::none(), "goal"_a,
+           "disturbance"_a = py::none(),
+           "Searches a route from start [m] with start_velocity [m/s] (None: at rest) to rest at goal [m] under "
+           "the disturbance acceleration e_f [m/s^2] (None: zero); each a sequence of 3 numbers. Returns a "
+           "SearchResult (NoPath and Timeout are results, not exceptions); raises kinojgm.InvalidArgument for "
+           "non-finite input (None for start or goal included), TypeError unless 3 numbers.");
 }
 
 void bindSearch(py::module_& m) {
