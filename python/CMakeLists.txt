@@ -4,7 +4,21 @@
 # NO_EXTRAS: no link-time optimisation (the work is in libkinojgm, which is not LTO-built;
 # LTO of the bindings took minutes on two cores).
 file(GLOB KINOJGM_PYTHON_BINDINGS CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp")
-pybind11_add_module(_kinojgm MODULE NO_EXTRAS ${KINOJGM_PYTHON_BINDINGS})
+# KinoJss<VoxelMap> and KinoRs<VoxelMap>, instantiated once (instances/searchers.hpp) for
+# the module and for kinojgm_py_reference, so that both run the same object code for
+# the search. Position-independent like the library; hidden, like the module's own code
+# (it is linked into the module as an object file, not through --exclude-libs). Every
+# function on a 64-byte boundary, so that the search's code falls on the cache lines in
+# the same way in both binaries wherever the linker puts the object.
+add_library(kinojgm_py_searchers OBJECT "${CMAKE_CURRENT_SOURCE_DIR}/instances/searchers.cpp")
+target_link_libraries(kinojgm_py_searchers PRIVATE kinojgm::kinojgm kinojgm_project_options)
+if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
+  target_compile_options(kinojgm_py_searchers PRIVATE -falign-functions=64)
+endif()
+set_target_properties(kinojgm_py_searchers PROPERTIES POSITION_INDEPENDENT_CODE ON CXX_VISIBILITY_PRESET hidden
+                                                      VISIBILITY_INLINES_HIDDEN ON)
+pybind11_add_module(_kinojgm MODULE NO_EXTRAS ${KINOJGM_PYTHON_BINDINGS} $<TARGET_OBJECTS:kinojgm_py_searchers>)
+target_include_directories(_kinojgm PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}/instances")
 target_link_libraries(_kinojgm PRIVATE kinojgm::kinojgm kinojgm_project_options)
 # The static libkinojgm's symbols stay inside the module: hidden, so that the linker
 # binds its calls directly instead of through the PLT (semantic interposition), which
@@ -38,7 +52,9 @@ install(FILES ${KINOJGM_PYTHON_SOURCES} DESTINATION "${KINOJGM_PYTHON_INSTALL_DI
 if(KINOJGM_BUILD_TESTS)
   # The C++ side of the Python tests and of the binding-overhead measurement: the
   # same computations as python/tests/ on the same inputs, printed as JSON.
-  add_executable(kinojgm_py_reference "${CMAKE_CURRENT_SOURCE_DIR}/tests/reference.cpp")
+  add_executable(kinojgm_py_reference "${CMAKE_CURRENT_SOURCE_DIR}/tests/reference.cpp"
+                                      $<TARGET_OBJECTS:kinojgm_py_searchers>)
+  target_include_directories(kinojgm_py_reference PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}/instances")
   target_link_libraries(kinojgm_py_reference PRIVATE kinojgm::kinojgm nlohmann_json::nlohmann_json
                                                      kinojgm_project_options)
   find_program(KINOJGM_PYTEST NAMES pytest-3 pytest)

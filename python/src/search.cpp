@@ -7,6 +7,7 @@
 
 #include "kinojgm/map.hpp"
 #include "kinojgm/search.hpp"
+#include "searchers.hpp"  // KinoJss<VoxelMap>, KinoRs<VoxelMap>: instantiated in instances/
 
 namespace kinojgm {
 namespace python {

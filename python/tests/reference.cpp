@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "kinojgm/kinojgm.hpp"
+#include "searchers.hpp"  // the module's instantiation of the searchers (python/instances/)
 
 using namespace kinojgm;
 using nlohmann::json;
