@@ -13,7 +13,9 @@ C++ and Python in one run so that both see the same machine load.
 
 Prints medians over all repetitions of all rounds (an MPC sample is the mean of 50
 steps) and the ratios Python / C++. Many short rounds, so that load changes on a
-shared machine hit both sides alike.
+shared machine hit both sides alike. Two Python-only rows split the call overhead:
+the same search 200 times back to back (warm caches) and the cheapest pybind11 call that creates an object
+(kinojgm.SearchParams()) right after the MPC steps, as the search is called.
 """
 
 import argparse
@@ -47,7 +49,7 @@ x0 = scenario.mpc_start()
 zero = [0.0, 0.0, 0.0]
 
 cpp = {"search": [], "search_internal": [], "step": []}
-py = {"search": [], "search_internal": [], "step": [], "step_u0": []}
+py = {"search": [], "search_internal": [], "step": [], "step_u0": [], "cold_object": []}
 for _ in range(args.rounds):
     out = json.loads(subprocess.run([args.reference, "--bench", str(args.repeats)], check=True,
                                     capture_output=True, text=True).stdout)["bench"]
@@ -67,6 +69,14 @@ for _ in range(args.rounds):
             for _ in range(50):
                 call(x0, zero)
             py[key].append((time.perf_counter() - t0) / 50)
+        t0 = time.perf_counter()
+        kinojgm.SearchParams()
+        py["cold_object"].append(time.perf_counter() - t0)
+warm_call = []
+for _ in range(200):
+    t0 = time.perf_counter()
+    r = jss.search(scenario.START, goal=scenario.GOAL, disturbance=scenario.WIND)
+    warm_call.append(time.perf_counter() - t0 - r.stats["time_s"])
 
 c_search, c_step = statistics.median(cpp["search"]), statistics.median(cpp["step"])
 # The search times itself (SearchStats.time_s): wall time of the call minus that is
@@ -88,3 +98,7 @@ print(f"| Mpc.step (N = {mpc.horizon}, dict of arrays) | {1e6 * c_step:.1f} us |
       f"| {1e6 * (p_step - c_step):+.1f} us | {p_step / c_step:.3f} |")
 print(f"| Mpc.step_u0 (N = {mpc.horizon}, u0 only) | {1e6 * c_step:.1f} us | {1e6 * p_u0:.1f} us "
       f"| {1e6 * (p_u0 - c_step):+.1f} us | {p_u0 / c_step:.3f} |")
+print(f"| KinoJss search call minus its own timer, back to back (Python only) | | "
+      f"{1e6 * statistics.median(warm_call):.1f} us | | |")
+print(f"| SearchParams() after the MPC steps: a cold pybind11 call (Python only) | | "
+      f"{1e6 * statistics.median(py['cold_object']):.1f} us | | |")
