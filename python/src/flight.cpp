@@ -4,6 +4,7 @@
 #include "common.hpp"
 
 #include <array>
+#include <exception>
 
 #include "kinojgm/pipeline/pipeline_options.hpp"
 #include "kinojgm/pipeline/pipeline_yaml.hpp"
@@ -89,7 +90,25 @@ py::dict logArrays(const std::vector<FlightLogSample>& log) {
                   "replanned"_a = replanned, "step_time"_a = step_time);
 }
 
-FlightResult fly(const FlightScenario& scenario_in, const PipelineOptions& options_in) {
+/// A Python progress callable behind FlightScenario::progress: called with the GIL
+/// taken; the first exception it raises is kept (the flight cannot be stopped from
+/// the callback) and raised after the flight.
+struct ProgressRelay {
+  py::handle fn;
+  std::exception_ptr error;
+  static void call(double t, double distance_to_goal, void* user) {
+    auto* relay = static_cast<ProgressRelay*>(user);
+    if (relay->error) return;
+    py::gil_scoped_acquire gil;
+    try {
+      relay->fn(t, distance_to_goal);
+    } catch (...) {
+      relay->error = std::current_exception();
+    }
+  }
+};
+
+FlightResult fly(const FlightScenario& scenario_in, const PipelineOptions& options_in, const py::object& progress) {
   // runFlight validates the options and the scenario's own fields; the simulator's
   // parameter structs are checked here so that they raise InvalidArgument rather
   // than the constructors' std::invalid_argument.
@@ -99,14 +118,18 @@ FlightResult fly(const FlightScenario& scenario_in, const PipelineOptions& optio
   checkField(scenario_in.odometry.validate(), "odometry");
   // Copies: another Python thread may change the originals while the GIL is released.
   FlightScenario scenario = scenario_in;
-  scenario.progress = nullptr;
-  scenario.progress_user = nullptr;
+  ProgressRelay relay{progress, nullptr};
+  const bool with_progress = !progress.is_none();
+  if (with_progress && !PyCallable_Check(progress.ptr())) throw py::type_error("run_flight: progress must be callable");
+  scenario.progress = with_progress ? &ProgressRelay::call : nullptr;
+  scenario.progress_user = with_progress ? &relay : nullptr;
   const PipelineOptions options = options_in;
   Result<FlightResult> r = Error(Status::kInvalidArgument, "not run");
   {
     py::gil_scoped_release release;
     r = runFlight(scenario, options);
   }
+  if (relay.error) std::rethrow_exception(relay.error);
   return value(std::move(r));
 }
 
@@ -295,14 +318,16 @@ void bindFlight(py::module_& m) {
       .def("write_csv", [](const FlightResult& r, const std::string& path) { check(r.writeCsv(path)); }, "path"_a,
            "The log as CSV. Raises kinojgm.IoError if the file cannot be written.");
 
-  m.def("run_flight", &fly, "scenario"_a, "options"_a = PipelineOptions(),
+  m.def("run_flight", &fly, "scenario"_a, "options"_a = PipelineOptions(), "progress"_a = py::none(),
         "Flies `scenario` with `options` in the closed-loop simulator (sim/flight_runner.hpp; IMU at 200 Hz, "
         "odometry at 50 Hz, depth camera every scan_period, Pipeline.step every control_period, ground truth after "
         "every plant step) and returns a FlightResult. The GIL is released during the flight. A flight that ends "
         "in a collision or the time limit is a result (success False), not an exception. Raises "
         "kinojgm.InvalidArgument for invalid options or scenario (naming the field), kinojgm.Infeasible when the "
         "forest cannot be generated, kinojgm.NotConverged when the GP-MPC's identification fit fails. "
-        "Deterministic: the same scenario and options give the same flight on one machine.");
+        "Deterministic: the same scenario and options give the same flight on one machine. `progress`, when not "
+        "None, is called as progress(t [s], distance_to_goal [m]) about once per simulated second (with the GIL); "
+        "the first exception it raises is raised after the flight, which it cannot stop.");
 }
 
 }  // namespace python

@@ -87,6 +87,24 @@ def test_run_flight_releases_the_gil():
     assert len(ticks) > 5
 
 
+def test_progress_is_called_about_once_per_second_and_its_exception_raised_after():
+    s = scenario.flight_scenario()
+    s.time_limit = 3.0
+    calls = []
+    r = kinojgm.run_flight(s, scenario.flight_options(), progress=lambda t, d: calls.append((t, d)))
+    assert 2 <= len(calls) <= 4 and calls[0][0] == pytest.approx(0.0, abs=0.06)
+    assert calls[0][1] == pytest.approx(np.linalg.norm(np.asarray(s.goal) - np.asarray(s.start)), abs=0.1)
+    assert r.flight_time == pytest.approx(3.0, abs=0.06)
+
+    def fail(t, d):
+        raise KeyError("stop")
+
+    with pytest.raises(KeyError, match="stop"):
+        kinojgm.run_flight(s, scenario.flight_options(), progress=fail)
+    with pytest.raises(TypeError):
+        kinojgm.run_flight(s, scenario.flight_options(), progress=3)
+
+
 def test_presets_are_the_table_ii_compositions():
     j = kinojgm.PipelineOptions.preset("kinojgm")
     assert (j.planner, j.controller, j.disturbance_aware_planning) == ("kino_jss", "gp_mpc", True)
