@@ -37,8 +37,8 @@ PipelineOptions presetByName(const std::string& name) {
   if (name == "kinojgm") return kinojgmPreset();
   if (name == "wu2021") return wu2021Preset();
   if (name == "zhou_gpmpc") return zhouGpMpcPreset();
-  raise(Status::kInvalidArgument, "PipelineOptions.preset: unknown preset '" + name +
-                                      "' (expected one of: kinojgm, wu2021, zhou_gpmpc)");
+  raise(Status::kInvalidArgument,
+        "PipelineOptions.preset: unknown preset '" + name + "' (expected one of: kinojgm, wu2021, zhou_gpmpc)");
 }
 
 py::dict toDict(const StageTimes& s) {
@@ -86,8 +86,8 @@ py::dict logArrays(const std::vector<FlightLogSample>& log) {
   }
   return py::dict("t"_a = t, "p"_a = p, "v"_a = v, "q"_a = q, "p_ref"_a = p_ref, "e_f_true"_a = e_true,
                   "e_f_est"_a = e_est, "clearance"_a = clearance, "corridor_faces"_a = faces,
-                  "planner_status"_a = py::module_::import("numpy").attr("array")(planner),
-                  "replanned"_a = replanned, "step_time"_a = step_time);
+                  "planner_status"_a = py::module_::import("numpy").attr("array")(planner), "replanned"_a = replanned,
+                  "step_time"_a = step_time);
 }
 
 /// A Python progress callable behind FlightScenario::progress: called with the GIL
@@ -144,21 +144,25 @@ void bindFlight(py::module_& m) {
       .def_readwrite("noise_sigma", &WindParams::noise_sigma, "Per-axis std of the Gaussian noise [m/s^2].")
       .def_readwrite("noise_bound", &WindParams::noise_bound, "The noise vector is scaled back to this norm [m/s^2].")
       .def_readwrite("resample_period", &WindParams::resample_period, "The noise is held for this long [s].")
-      .def_readwrite("gust_amplitude", &WindParams::gust_amplitude, "Peak of the slow gust per axis [m/s^2]; 0 disables.")
+      .def_readwrite("gust_amplitude", &WindParams::gust_amplitude,
+                     "Peak of the slow gust per axis [m/s^2]; 0 disables.")
       .def_readwrite("gust_period", &WindParams::gust_period, "Period of the slowest gust component [s].")
       .def_readwrite("seed", &WindParams::seed, "Same seed, same wind history.")
-      .def("validate", [](const WindParams& w) { check(w.validate()); },
-           "Raises kinojgm.InvalidArgument for non-finite fields, negative noise or gust, or non-positive periods.");
+      .def(
+          "validate", [](const WindParams& w) { check(w.validate()); },
+          "Raises kinojgm.InvalidArgument for non-finite fields, negative noise or gust, or non-positive periods.");
 
   py::class_<PlantParams>(m, "PlantParams", "The simulated vehicle (sim/plant.hpp): the model plus drag and motor lag.")
       .def(py::init<>())
       .def_readwrite("quad", &PlantParams::quad, "Mass, inertia, allocation, thrust limits (QuadrotorParams).")
       .def_readwrite("linear_drag", &PlantParams::linear_drag, "Linear rotor drag a_B = -D v_B [1/s].")
-      .def_readwrite("quadratic_drag", &PlantParams::quadratic_drag, "Quadratic body drag a_B = -K (v_B .* |v_B|) [1/m].")
+      .def_readwrite("quadratic_drag", &PlantParams::quadratic_drag,
+                     "Quadratic body drag a_B = -K (v_B .* |v_B|) [1/m].")
       .def_readwrite("motor_time_constant", &PlantParams::motor_time_constant,
                      "First-order motor lag [s]; 0: thrust follows the command instantly.")
       .def_readwrite("integration_dt", &PlantParams::integration_dt, "Largest RK4 substep [s], in (0, 0.01].")
-      .def("validate", [](const PlantParams& p) { check(p.validate()); }, "Raises kinojgm.InvalidArgument if invalid.");
+      .def(
+          "validate", [](const PlantParams& p) { check(p.validate()); }, "Raises kinojgm.InvalidArgument if invalid.");
 
   py::class_<ImuParams>(m, "ImuParams", "The simulated IMU (sim/imu.hpp): white noise and bias random walks.")
       .def(py::init<>())
@@ -169,21 +173,27 @@ void bindFlight(py::module_& m) {
       .def_readwrite("accel_bias_init", &ImuParams::accel_bias_init, "Initial accelerometer bias [m/s^2].")
       .def_readwrite("gyro_bias_init", &ImuParams::gyro_bias_init, "Initial gyroscope bias [rad/s].")
       .def_readwrite("seed", &ImuParams::seed)
-      .def("validate", [](const ImuParams& p) { check(p.validate()); }, "Raises kinojgm.InvalidArgument if invalid.");
+      .def(
+          "validate", [](const ImuParams& p) { check(p.validate()); }, "Raises kinojgm.InvalidArgument if invalid.");
 
   py::class_<OdometryParams>(m, "OdometryParams", "The simulated odometry (sim/odometry.hpp): noise and drift.")
       .def(py::init<>())
-      .def_readwrite("position_sigma", &OdometryParams::position_sigma, "White noise std of the position, per axis [m].")
+      .def_readwrite("position_sigma", &OdometryParams::position_sigma,
+                     "White noise std of the position, per axis [m].")
       .def_readwrite("attitude_sigma", &OdometryParams::attitude_sigma,
                      "White noise std of the attitude, per body axis [rad].")
-      .def_readwrite("velocity_sigma", &OdometryParams::velocity_sigma, "White noise std of the velocity, per axis [m/s].")
+      .def_readwrite("velocity_sigma", &OdometryParams::velocity_sigma,
+                     "White noise std of the velocity, per axis [m/s].")
       .def_readwrite("position_drift_walk", &OdometryParams::position_drift_walk,
                      "Position drift random walk [m / sqrt(s)]; 0: none.")
-      .def_readwrite("yaw_drift_walk", &OdometryParams::yaw_drift_walk, "Yaw drift random walk [rad / sqrt(s)]; 0: none.")
+      .def_readwrite("yaw_drift_walk", &OdometryParams::yaw_drift_walk,
+                     "Yaw drift random walk [rad / sqrt(s)]; 0: none.")
       .def_readwrite("with_attitude", &OdometryParams::with_attitude, "Whether fixes carry the attitude.")
       .def_readwrite("with_velocity", &OdometryParams::with_velocity, "Whether fixes carry the velocity.")
       .def_readwrite("seed", &OdometryParams::seed, "Same seed, same noise and drift.")
-      .def("validate", [](const OdometryParams& p) { check(p.validate()); }, "Raises kinojgm.InvalidArgument if invalid.");
+      .def(
+          "validate", [](const OdometryParams& p) { check(p.validate()); },
+          "Raises kinojgm.InvalidArgument if invalid.");
 
   py::class_<FlightScenario>(m, "FlightScenario",
                              "One flight's world and vehicle (sim/flight_runner.hpp): the ground-truth forest, start "
@@ -229,12 +239,15 @@ void bindFlight(py::module_& m) {
           "from_yaml",
           [](const std::string& text, const std::string& source) { return value(parsePipelineOptions(text, source)); },
           "text"_a, "source_name"_a = "<string>", "As load_yaml, from YAML text (`source_name` prefixes messages).")
-      .def("save_yaml", [](const PipelineOptions& o, const std::string& path) { check(savePipelineOptions(o, path)); },
-           "path"_a, "Writes every option to `path` (replacing it); load_yaml reads it back equal. Raises "
-           "kinojgm.IoError if the file cannot be written. Does not validate.")
+      .def(
+          "save_yaml", [](const PipelineOptions& o, const std::string& path) { check(savePipelineOptions(o, path)); },
+          "path"_a,
+          "Writes every option to `path` (replacing it); load_yaml reads it back equal. Raises "
+          "kinojgm.IoError if the file cannot be written. Does not validate.")
       .def("to_yaml", &toYaml, "Every option as YAML text (from_yaml reads it back equal).")
-      .def("validate", [](const PipelineOptions& o) { check(o.validate()); },
-           "Raises kinojgm.InvalidArgument naming the first invalid field.")
+      .def(
+          "validate", [](const PipelineOptions& o) { check(o.validate()); },
+          "Raises kinojgm.InvalidArgument naming the first invalid field.")
       .def_property(
           "planner", [](const PipelineOptions& o) { return std::string(toString(o.planner)); },
           [](PipelineOptions& o, const std::string& s) { o.planner = enumFromName(kPlanners, s, "planner"); },
@@ -262,7 +275,8 @@ void bindFlight(py::module_& m) {
       .def_readwrite("band_max", &PipelineOptions::band_max, "Upper edge of the altitude band [m].")
       .def_readwrite("imu_filter_time_constant", &PipelineOptions::imu_filter_time_constant,
                      "Time constant of the 'imu_filter' estimate [s], > 0.")
-      .def_readwrite("yaw_rate", &PipelineOptions::yaw_rate, "Yaw rate the camera turns towards the route with [rad/s].")
+      .def_readwrite("yaw_rate", &PipelineOptions::yaw_rate,
+                     "Yaw rate the camera turns towards the route with [rad/s].")
       .def_readwrite("map", &PipelineOptions::map, "VoxelMapParams of the mapping stage.")
       .def_readwrite("search", &PipelineOptions::search, "SearchParams of the route search.")
       .def_readwrite("mpc", &PipelineOptions::mpc, "MpcOptions of the controller.")
@@ -294,29 +308,32 @@ void bindFlight(py::module_& m) {
       .def_readonly("estimator_rejections", &FlightResult::estimator_rejections)
       .def_readonly("rescues", &FlightResult::rescues, "Routes planned on the rescue map from inside the main margin.")
       .def_readonly("replan_failures", &FlightResult::replan_failures, "Failed replans by status name (dict).")
-      .def_property_readonly("stage_times",
-                             [](const FlightResult& r) {
-                               return py::dict("map"_a = toDict(r.map), "planner"_a = toDict(r.planner),
-                                               "corridor"_a = toDict(r.corridor), "mpc"_a = toDict(r.mpc),
-                                               "step"_a = toDict(r.step));
-                             },
-                             "Wall time per stage [s]: {stage: {mean, p50, p99, max, count}} for map, planner, "
-                             "corridor, mpc, step.")
-      .def_property_readonly("log", [](const FlightResult& r) { return logArrays(r.log); },
-                             "The log, one sample per control period, as a dict of arrays (built on each access): "
-                             "t (n,) [s]; p, v (n, 3) true position [m] and velocity [m/s]; q (n, 4) true attitude "
-                             "q_W_B (w, x, y, z); p_ref (n, 3) reference [m]; e_f_true, e_f_est (n, 3) what the "
-                             "model does not explain and the pipeline's estimate [m/s^2]; clearance (n,) "
-                             "ground-truth distance to the nearest obstacle [m]; corridor_faces (n,) polytopes in "
-                             "the corridor (0: none); planner_status (n,) the status name of the replan in that "
-                             "step ('Ok' when none ran); replanned (n,) bool; step_time (n,) Pipeline.step wall "
-                             "time [s].")
-      .def_property_readonly("path", [](const FlightResult& r) { return toArray(r.path); },
-                             "True positions every control period, (n, 3) [m].")
+      .def_property_readonly(
+          "stage_times",
+          [](const FlightResult& r) {
+            return py::dict("map"_a = toDict(r.map), "planner"_a = toDict(r.planner), "corridor"_a = toDict(r.corridor),
+                            "mpc"_a = toDict(r.mpc), "step"_a = toDict(r.step));
+          },
+          "Wall time per stage [s]: {stage: {mean, p50, p99, max, count}} for map, planner, "
+          "corridor, mpc, step.")
+      .def_property_readonly(
+          "log", [](const FlightResult& r) { return logArrays(r.log); },
+          "The log, one sample per control period, as a dict of arrays (built on each access): "
+          "t (n,) [s]; p, v (n, 3) true position [m] and velocity [m/s]; q (n, 4) true attitude "
+          "q_W_B (w, x, y, z); p_ref (n, 3) reference [m]; e_f_true, e_f_est (n, 3) what the "
+          "model does not explain and the pipeline's estimate [m/s^2]; clearance (n,) "
+          "ground-truth distance to the nearest obstacle [m]; corridor_faces (n,) polytopes in "
+          "the corridor (0: none); planner_status (n,) the status name of the replan in that "
+          "step ('Ok' when none ran); replanned (n,) bool; step_time (n,) Pipeline.step wall "
+          "time [s].")
+      .def_property_readonly(
+          "path", [](const FlightResult& r) { return toArray(r.path); },
+          "True positions every control period, (n, 3) [m].")
       .def_property_readonly("num_samples", [](const FlightResult& r) { return r.log.size(); })
       .def("summary_json", &FlightResult::summaryJson, "The scalar results as one JSON object (no log).")
-      .def("write_csv", [](const FlightResult& r, const std::string& path) { check(r.writeCsv(path)); }, "path"_a,
-           "The log as CSV. Raises kinojgm.IoError if the file cannot be written.");
+      .def(
+          "write_csv", [](const FlightResult& r, const std::string& path) { check(r.writeCsv(path)); }, "path"_a,
+          "The log as CSV. Raises kinojgm.IoError if the file cannot be written.");
 
   m.def("run_flight", &fly, "scenario"_a, "options"_a = PipelineOptions(), "progress"_a = py::none(),
         "Flies `scenario` with `options` in the closed-loop simulator (sim/flight_runner.hpp; IMU at 200 Hz, "
