@@ -44,8 +44,9 @@ static py::dict sampleRoute(const Route& r, double dt) {
   return py::dict("t"_a = t, "p"_a = p, "v"_a = v, "a"_a = a, "a_cmd"_a = ac);
 }
 
-// The arguments as handles (toVec3): the conversion is most of what a search call
-// costs over the same call from C++ (benchmarks/binding_overhead.py).
+// The arguments as handles (toVec3), not through the Eigen caster, whose numpy
+// conversion cost about a microsecond per argument (docs/BENCHMARKS.md, "Python binding
+// overhead").
 template <class Searcher>
 SearchResult runSearch(Searcher& s, py::handle start_p, py::handle start_v, py::handle goal, py::handle disturbance) {
   KinoState start;
