@@ -18,7 +18,10 @@
 //
 // --nominal flies the nominal NMPC instead of GP-MPC (everything else as the preset);
 // --true-state tracks from the simulator's state instead of the estimator's;
-// --out-dir writes DIR/flight.svg (top view), DIR/flight.csv (the log) and
+// --out FILE.svg writes the top view (io/flight_svg.hpp: forest and the flown path
+// coloured by tracking error); --out-dir replaces it by DIR/flight.svg (the same with
+// the known map, committed routes and corridors), and writes DIR/timeseries.svg (n_f
+// true and estimated, position error, speed, as in the paper's Fig. 8), DIR/flight.csv (the log) and
 // DIR/summary.json, DIR/flight.json (the FLIGHT.json format of io/flight_json.hpp) and
 // DIR/flight.html (the 3-D viewer, io/flight_html.hpp).
 // Exit status 0 when the goal is reached without any ground-truth collision, 1 on a
@@ -132,6 +135,28 @@ int main(int argc, char** argv) {
     fp.clear_zones.push_back(scenario.goal);
     return fp;
   }());
+  char name[160];
+  std::snprintf(name, sizeof name, "fly_forest %s seed %llu, %d trunks, wind %g,%g,%g", a.preset.c_str(),
+                static_cast<unsigned long long>(a.seed), a.obstacles, a.wind.x(), a.wind.y(), a.wind.z());
+  // The record of the flight (filled by the runner with --out-dir); without it, the
+  // pictures show the world and the flown path only (from the log).
+  FlightRecord record = r.record;
+  record.name = name;
+  if (record.samples.empty()) {
+    if (forest) record.setWorld(*forest);
+    record.start = scenario.start;
+    record.goal = scenario.goal;
+    for (const FlightLogSample& l : r.log) {
+      FlightSample s;
+      s.t = l.t;
+      s.p = l.p;
+      s.v = l.v;
+      s.q = l.q;
+      s.p_ref = l.p_ref;
+      s.tracking_error = (l.p - l.p_ref).norm();
+      record.samples.push_back(s);
+    }
+  }
   std::string svg_path = a.out;
   if (!a.out_dir.empty()) {
     ::mkdir(a.out_dir.c_str(), 0755);
@@ -141,11 +166,6 @@ int main(int argc, char** argv) {
       std::fprintf(f, "%s\n", r.summaryJson().c_str());
       std::fclose(f);
     }
-    FlightRecord record = r.record;
-    char name[160];
-    std::snprintf(name, sizeof name, "fly_forest %s seed %llu, %d trunks, wind %g,%g,%g", a.preset.c_str(),
-                  static_cast<unsigned long long>(a.seed), a.obstacles, a.wind.x(), a.wind.y(), a.wind.z());
-    record.name = name;
     if (const Check c = writeFlightJson(record, a.out_dir + "/flight.json"); !c)
       std::fprintf(stderr, "fly_forest: %s\n", c.message().c_str());
     if (flightViewerAvailable()) {
@@ -154,17 +174,18 @@ int main(int argc, char** argv) {
       else
         std::fprintf(stderr, "fly_forest: %s\n", c.message().c_str());
     }
+    FlightTimeSeriesOptions ts;
+    ts.title = name;
+    const std::string ts_path = a.out_dir + "/timeseries.svg";
+    if (const Check c = writeFlightTimeSeriesSvg(r.log, ts_path, ts); c)
+      std::printf("  time series       %s\n", ts_path.c_str());
+    else
+      std::fprintf(stderr, "fly_forest: %s\n", c.message().c_str());
   }
-  if (forest) {
-    SvgWriter svg(forest->bounds().min.head<2>(), forest->bounds().max.head<2>(), 20.0);
-    drawWorldTopView(svg, *forest);
-    std::vector<Vec2> flown_xy;
-    for (const Vec3& p : r.path) flown_xy.push_back(p.head<2>());
-    svg.polyline(flown_xy, "#c0392b", 0.08);
-    svg.circle(scenario.start.head<2>(), 0.3, "#2e86c1");
-    svg.circle(scenario.goal.head<2>(), 0.3, "#28b463");
-    if (const Check saved = svg.save(svg_path); saved) std::printf("  top view          %s\n", svg_path.c_str());
-  }
+  if (const Check c = writeFlightTopViewSvg(record, svg_path); c)
+    std::printf("  top view          %s\n", svg_path.c_str());
+  else
+    std::fprintf(stderr, "fly_forest: %s\n", c.message().c_str());
   if (!a.out_dir.empty()) std::printf("  log               %s/flight.csv, %s/summary.json\n", a.out_dir.c_str(), a.out_dir.c_str());
   // One machine-readable line for scripts/soak.
   const bool reached = r.reason == "goal reached" || (r.mean_speed > 0.0);

@@ -1,5 +1,6 @@
 #include "kinojgm/io/svg.hpp"
 
+#include <algorithm>
 #include <cstdio>
 #include <fstream>
 #include <sstream>
@@ -48,13 +49,49 @@ void SvgWriter::rect(const Vec2& lo, const Vec2& hi, const std::string& fill, co
            "\"/>\n";
 }
 
-void SvgWriter::polyline(const std::vector<Vec2>& pts, const std::string& stroke, double stroke_width) {
-  if (pts.empty()) return;
+void SvgWriter::polyline(const std::vector<Vec2>& pts, const std::string& stroke, double stroke_width,
+                         double opacity) {
+  std::string points;
+  for (const Vec2& p : pts)
+    if (p.allFinite()) points += fmt(px(p.x())) + "," + fmt(py(p.y())) + " ";
+  if (points.empty()) return;
   body_ += "<polyline fill=\"none\" stroke=\"" + escape(stroke) + "\" stroke-width=\"" +
-           fmt(stroke_width * scale_) + "\" points=\"";
-  for (const Vec2& p : pts) body_ += fmt(px(p.x())) + "," + fmt(py(p.y())) + " ";
-  body_ += "\"/>\n";
+           fmt(stroke_width * scale_) + "\"";
+  if (opacity < 1.0) body_ += " stroke-opacity=\"" + fmt(std::max(0.0, opacity)) + "\"";
+  body_ += " points=\"" + points + "\"/>\n";
 }
+
+void SvgWriter::line(const Vec2& a, const Vec2& b, const std::string& stroke, double stroke_width, double opacity) {
+  if (!a.allFinite() || !b.allFinite()) return;
+  body_ += "<line x1=\"" + fmt(px(a.x())) + "\" y1=\"" + fmt(py(a.y())) + "\" x2=\"" + fmt(px(b.x())) +
+           "\" y2=\"" + fmt(py(b.y())) + "\" stroke=\"" + escape(stroke) + "\" stroke-width=\"" +
+           fmt(stroke_width * scale_) + "\" stroke-linecap=\"round\"";
+  if (opacity < 1.0) body_ += " stroke-opacity=\"" + fmt(std::max(0.0, opacity)) + "\"";
+  body_ += "/>\n";
+}
+
+void SvgWriter::polygon(const std::vector<Vec2>& pts, const std::string& fill, double fill_opacity,
+                        const std::string& stroke, double stroke_width, double stroke_opacity) {
+  std::string points;
+  int n = 0;
+  for (const Vec2& p : pts)
+    if (p.allFinite()) {
+      points += fmt(px(p.x())) + "," + fmt(py(p.y())) + " ";
+      ++n;
+    }
+  if (n < 3) return;
+  body_ += "<polygon fill=\"" + escape(fill) + "\" fill-opacity=\"" + fmt(std::clamp(fill_opacity, 0.0, 1.0)) +
+           "\" stroke=\"" + escape(stroke) + "\" stroke-width=\"" + fmt(stroke_width * scale_) +
+           "\" stroke-opacity=\"" + fmt(std::clamp(stroke_opacity, 0.0, 1.0)) + "\" points=\"" + points + "\"/>\n";
+}
+
+void SvgWriter::raw(const std::string& fragment) { body_ += fragment; }
+
+void SvgWriter::beginGroup(const std::string& attributes) {
+  body_ += attributes.empty() ? std::string("<g>\n") : "<g " + attributes + ">\n";
+}
+
+void SvgWriter::endGroup() { body_ += "</g>\n"; }
 
 void SvgWriter::text(const Vec2& p, const std::string& s, double font_px, const std::string& fill) {
   body_ += "<text x=\"" + fmt(px(p.x())) + "\" y=\"" + fmt(py(p.y())) + "\" font-size=\"" + fmt(font_px) +

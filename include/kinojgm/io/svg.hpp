@@ -22,9 +22,32 @@ class SvgWriter {
               double stroke_width = 0.0);
   void rect(const Vec2& min_xy, const Vec2& max_xy, const std::string& fill, const std::string& stroke = "none",
             double stroke_width = 0.0);
-  void polyline(const std::vector<Vec2>& pts, const std::string& stroke, double stroke_width);
+  /// An open polyline; `opacity` in [0, 1] is the stroke opacity. Non-finite points
+  /// are skipped.
+  void polyline(const std::vector<Vec2>& pts, const std::string& stroke, double stroke_width, double opacity = 1.0);
+  /// A straight segment a-b; width in metres, `opacity` the stroke opacity.
+  void line(const Vec2& a, const Vec2& b, const std::string& stroke, double stroke_width, double opacity = 1.0);
+  /// A closed polygon (at least 3 finite points, otherwise nothing is drawn) with
+  /// fill and stroke opacities in [0, 1].
+  void polygon(const std::vector<Vec2>& pts, const std::string& fill, double fill_opacity,
+               const std::string& stroke = "none", double stroke_width = 0.0, double stroke_opacity = 1.0);
   /// A label at p; font size in pixels. XML special characters are escaped.
   void text(const Vec2& p, const std::string& s, double font_px = 12.0, const std::string& fill = "black");
+
+  /// Appends `fragment` verbatim (pixel coordinates, see toPixels()); the caller
+  /// is responsible for it being well-formed SVG.
+  void raw(const std::string& fragment);
+  /// Opens a group `<g ...>` with the given attribute text (e.g. "opacity=\"0.5\"");
+  /// close it with endGroup().
+  void beginGroup(const std::string& attributes = "");
+  void endGroup();
+  /// The picture coordinates [px] of the world point xy [m].
+  Vec2 toPixels(const Vec2& xy) const { return Vec2(px(xy.x()), py(xy.y())); }
+  /// Picture width and height [px].
+  double widthPx() const { return (max_.x() - min_.x()) * scale_; }
+  double heightPx() const { return (max_.y() - min_.y()) * scale_; }
+  /// Pixels per metre.
+  double scale() const { return scale_; }
 
   /// The complete document.
   std::string str() const;
