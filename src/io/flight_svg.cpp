@@ -309,6 +309,9 @@ Result<std::string> flightTopViewSvg(const FlightRecord& record, const FlightTop
        "\" stroke=\"black\" stroke-width=\"3\"/>\n";
   o += "<text x=\"" + num(sx + 0.5 * len * ppm) + "\" y=\"" + num(sy - 6) +
        "\" font-size=\"11\" text-anchor=\"middle\">" + num(len, stepDigits(len)) + " m</text>\n";
+  const double caption_w = std::min(W, 520.0);
+  o += "<rect x=\"" + num(W - caption_w) + "\" y=\"" + num(H - 22) + "\" width=\"" + num(caption_w) +
+       "\" height=\"18\" fill=\"white\" fill-opacity=\"0.85\"/>\n";
   o += "<text x=\"" + num(W - 8) + "\" y=\"" + num(H - 8) +
        "\" font-size=\"10\" text-anchor=\"end\" fill=\"#404040\">start (blue), goal (green), committed routes "
        "(purple), corridors at flight altitude (blue), known map (orange)</text>\n";
@@ -331,6 +334,8 @@ struct Curve {
   std::string colour;
   bool dashed{false};
   std::string label;
+  double width{1.4};    ///< Stroke width [px].
+  double opacity{1.0};  ///< Stroke opacity.
 };
 
 /// One panel at pixel rectangle (x0, y0, w, h): axes, ticks, labels, curves, legend.
@@ -379,7 +384,8 @@ std::string panelSvg(const std::string& id, const std::string& y_title, const st
     std::string pts;
     for (const std::size_t i : evenIndices(t.size(), max_points))
       if (std::isfinite(c.y[i])) pts += num(X(t[i])) + "," + num(Y(c.y[i])) + " ";
-    s += "<polyline fill=\"none\" stroke=\"" + c.colour + "\" stroke-width=\"1.4\"" +
+    s += "<polyline fill=\"none\" stroke=\"" + c.colour + "\" stroke-width=\"" + num(c.width) + "\"" +
+         (c.opacity < 1.0 ? " stroke-opacity=\"" + num(c.opacity) + "\"" : std::string()) +
          (c.dashed ? std::string(" stroke-dasharray=\"5,3\"") : std::string()) + " points=\"" + pts + "\"/>\n";
   }
   // Legend at the right of the panel.
@@ -387,7 +393,7 @@ std::string panelSvg(const std::string& id, const std::string& y_title, const st
   for (const Curve& c : curves) {
     const double lx = x0 + w + 12.0;
     s += "<line x1=\"" + num(lx) + "\" y1=\"" + num(ly - 4) + "\" x2=\"" + num(lx + 24) + "\" y2=\"" + num(ly - 4) +
-         "\" stroke=\"" + c.colour + "\" stroke-width=\"1.6\"" +
+         "\" stroke=\"" + c.colour + "\" stroke-width=\"" + num(std::max(1.6, c.width)) + "\"" +
          (c.dashed ? std::string(" stroke-dasharray=\"5,3\"") : std::string()) + "/>\n";
     s += "<text x=\"" + num(lx + 30) + "\" y=\"" + num(ly) + "\">" + escapeXml(c.label) + "</text>\n";
     ly += 16.0;
@@ -409,6 +415,11 @@ Result<std::string> flightTimeSeriesSvg(const std::vector<FlightLogSample>& log,
     dist[k].label = std::string("n_f,") + kAxis[k] + " true";
     dist[k + 3].label = std::string("n_f,") + kAxis[k] + " estimated";
     dist[k + 3].dashed = true;
+    // The true disturbance carries the wind's noise: drawn thin and translucent, so
+    // that the (smoother) estimate drawn over it stays visible.
+    dist[k].width = 1.0;
+    dist[k].opacity = 0.45;
+    dist[k + 3].width = 2.0;
   }
   err[0] = Curve{{}, "#8e44ad", false, "|p - p_ref|"};
   speed[0] = Curve{{}, "#2c3e50", false, "|v|"};
