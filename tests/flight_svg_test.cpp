@@ -3,6 +3,7 @@
 // numbers, the colour legend, the time-series panels, and the error paths.
 #include <gtest/gtest.h>
 
+#include <cctype>
 #include <cmath>
 #include <limits>
 #include <random>
