@@ -135,6 +135,12 @@ TEST(Pipeline, BadInputGivesAStatusAndChangesNothing) {
   FlightScenario s = shortScenario(1);
   s.imu_period = 0.007;  // does not divide the 50 ms control period
   EXPECT_EQ(runFlight(s, wu2021Preset()).status(), Status::kInvalidArgument);
+  // The simulator parts' own parameter checks come back as a Status, not an exception.
+  FlightScenario windy = shortScenario(1);
+  windy.wind.nominal_acc = Vec3(nan, 0.0, 0.0);
+  Status windy_status = Status::kOk;
+  EXPECT_NO_THROW(windy_status = runFlight(windy, wu2021Preset()).status());
+  EXPECT_EQ(windy_status, Status::kInvalidArgument);
 }
 
 TEST(Pipeline, TheKinoRsBaselineFliesSafely) {

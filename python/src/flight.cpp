@@ -53,13 +53,14 @@ void checkField(const Check& c, const char* field) {
 /// The log, one array per FlightLogSample field (rows: samples).
 py::dict logArrays(const std::vector<FlightLogSample>& log) {
   const auto n = static_cast<py::ssize_t>(log.size());
-  py::array_t<double> t(n), clearance(n), step_time(n);
+  py::array_t<double> t(n), clearance(n), step_time(n), step_cpu(n);
   py::array_t<double> p({n, py::ssize_t{3}}), v({n, py::ssize_t{3}}), p_ref({n, py::ssize_t{3}}),
       e_true({n, py::ssize_t{3}}), e_est({n, py::ssize_t{3}}), q({n, py::ssize_t{4}});
   py::array_t<int> faces(n);
   py::array_t<bool> replanned(n);
   py::list planner;
-  auto rt = t.mutable_unchecked<1>(), rc = clearance.mutable_unchecked<1>(), rs = step_time.mutable_unchecked<1>();
+  auto rt = t.mutable_unchecked<1>(), rc = clearance.mutable_unchecked<1>(), rs = step_time.mutable_unchecked<1>(),
+       rsc = step_cpu.mutable_unchecked<1>();
   auto rp = p.mutable_unchecked<2>(), rv = v.mutable_unchecked<2>(), rr = p_ref.mutable_unchecked<2>(),
        rtr = e_true.mutable_unchecked<2>(), res = e_est.mutable_unchecked<2>(), rq = q.mutable_unchecked<2>();
   auto rf = faces.mutable_unchecked<1>();
@@ -69,6 +70,7 @@ py::dict logArrays(const std::vector<FlightLogSample>& log) {
     rt(i) = s.t;
     rc(i) = s.clearance;
     rs(i) = s.step_time;
+    rsc(i) = s.step_cpu;
     rf(i) = s.corridor_faces;
     rpl(i) = s.replanned;
     for (py::ssize_t k = 0; k < 3; ++k) {
@@ -87,7 +89,7 @@ py::dict logArrays(const std::vector<FlightLogSample>& log) {
   return py::dict("t"_a = t, "p"_a = p, "v"_a = v, "q"_a = q, "p_ref"_a = p_ref, "e_f_true"_a = e_true,
                   "e_f_est"_a = e_est, "clearance"_a = clearance, "corridor_faces"_a = faces,
                   "planner_status"_a = py::module_::import("numpy").attr("array")(planner), "replanned"_a = replanned,
-                  "step_time"_a = step_time);
+                  "step_time"_a = step_time, "step_cpu"_a = step_cpu);
 }
 
 /// A Python progress callable behind FlightScenario::progress: called with the GIL
@@ -312,10 +314,10 @@ void bindFlight(py::module_& m) {
           "stage_times",
           [](const FlightResult& r) {
             return py::dict("map"_a = toDict(r.map), "planner"_a = toDict(r.planner), "corridor"_a = toDict(r.corridor),
-                            "mpc"_a = toDict(r.mpc), "step"_a = toDict(r.step));
+                            "mpc"_a = toDict(r.mpc), "step"_a = toDict(r.step), "step_cpu"_a = toDict(r.step_cpu));
           },
           "Wall time per stage [s]: {stage: {mean, p50, p99, max, count}} for map, planner, "
-          "corridor, mpc, step.")
+          "corridor, mpc, step, step_cpu.")
       .def_property_readonly(
           "log", [](const FlightResult& r) { return logArrays(r.log); },
           "The log, one sample per control period, as a dict of arrays (built on each access): "
@@ -325,7 +327,7 @@ void bindFlight(py::module_& m) {
           "ground-truth distance to the nearest obstacle [m]; corridor_faces (n,) polytopes in "
           "the corridor (0: none); planner_status (n,) the status name of the replan in that "
           "step ('Ok' when none ran); replanned (n,) bool; step_time (n,) Pipeline.step wall "
-          "time [s].")
+          "time [s]; step_cpu (n,) the same in the control thread's CPU time [s].")
       .def_property_readonly(
           "path", [](const FlightResult& r) { return toArray(r.path); },
           "True positions every control period, (n, 3) [m].")

@@ -52,7 +52,8 @@ def test_flight_log_is_one_array_per_field(flight):
     assert flight.error_max == pytest.approx(err.max(), rel=1e-9)
     assert flight.collision_steps == 0
     times = flight.stage_times
-    assert set(times) == {"map", "planner", "corridor", "mpc", "step"}
+    assert set(times) == {"map", "planner", "corridor", "mpc", "step", "step_cpu"}
+    assert log["step_cpu"].shape == (n,) and np.all(log["step_cpu"] >= 0.0)
     assert times["step"]["count"] == n
     assert '"success"' in flight.summary_json()
 

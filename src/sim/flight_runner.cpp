@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <fstream>
 #include <sstream>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -263,7 +264,9 @@ Result<FlightResult> fly(const FlightScenario& sc, const PipelineOptions& opt, c
 
 }  // namespace
 
-Result<FlightResult> runFlight(const FlightScenario& scenario, const PipelineOptions& options) {
+namespace {
+
+Result<FlightResult> runFlightChecked(const FlightScenario& scenario, const PipelineOptions& options) {
   if (const Check c = options.validate(); !c) return Error(c.status(), c.message());
   const FlightScenario& sc = scenario;
   if (!sc.start.allFinite() || !sc.goal.allFinite())
@@ -297,6 +300,18 @@ Result<FlightResult> runFlight(const FlightScenario& scenario, const PipelineOpt
   result.gp_fit_s = fit_clock.seconds();
   return kino_jss ? fly<KinoJss<Band>, ResidualModel>(sc, options, *forest, std::move(gp), std::move(result))
                   : fly<KinoRs<Band>, ResidualModel>(sc, options, *forest, std::move(gp), std::move(result));
+}
+
+}  // namespace
+
+Result<FlightResult> runFlight(const FlightScenario& scenario, const PipelineOptions& options) {
+  // The simulator's parts (Wind, Plant, Imu, Odometry) validate their parameters in
+  // their constructors and throw: turned into a Status here, at the runner's boundary.
+  try {
+    return runFlightChecked(scenario, options);
+  } catch (const std::invalid_argument& e) {
+    return Error(Status::kInvalidArgument, std::string("FlightScenario: ") + e.what());
+  }
 }
 
 Check FlightResult::writeCsv(const std::string& path) const {
