@@ -127,7 +127,7 @@ int main(int argc, char** argv) {
               r.mpc_failures);
   std::printf("  step time         p50 %.2f ms, p99 %.2f ms, max %.1f ms (planner p99 %.1f ms, MPC p99 %.2f ms)\n",
               1e3 * r.step.p50, 1e3 * r.step.p99, 1e3 * r.step.max, 1e3 * r.planner.p99, 1e3 * r.mpc.p99);
-  std::printf("  step CPU time     p50 %.2f ms, p99 %.2f ms, max %.1f ms (control thread; scans %s)\n", 1e3 * r.step_cpu.p50,
+  std::printf("  step CPU time     p50 %.2f ms, p99 %.2f ms, max %.1f ms (control thread; %s)\n", 1e3 * r.step_cpu.p50,
               1e3 * r.step_cpu.p99, 1e3 * r.step_cpu.max,
               options.replan_thread ? "the map and the replans run on the worker" : "scans and replans included");
 
