@@ -268,6 +268,9 @@ void bindFlight(py::module_& m) {
                      "e_f goes to the MPC as a known external force.")
       .def_readwrite("use_corridors", &PipelineOptions::use_corridors,
                      "The MPC is constrained to the committed route's corridor polytopes.")
+      .def_readwrite("replan_thread", &PipelineOptions::replan_thread,
+                     "Planning cycles (map insertion and replans) on a worker thread; needs "
+                     "local.latency >= control_period (set it through YAML). Same flight either way.")
       .def_readwrite("control_period", &PipelineOptions::control_period, "MPC period T_s [s], > 0.")
       .def_readwrite("scan_period", &PipelineOptions::scan_period, "Depth camera period [s], >= control_period.")
       .def_readwrite("vehicle_radius", &PipelineOptions::vehicle_radius, "[m], > 0.")
