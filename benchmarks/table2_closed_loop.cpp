@@ -239,12 +239,17 @@ int main(int argc, char** argv) {
   std::string shard = "0/1", out_dir = "table2";
   std::vector<std::string> merge;
   double time_limit = 60.0;
+  std::vector<std::string> methods(std::begin(kMethods), std::end(kMethods));
   cli::addSeedRangeOption(app, "--seeds", &seeds, "seeds flown by every case and method");
   app.add_option("--obstacles", obstacles, "trunks in the 40 x 40 m forest")->capture_default_str()->check(CLI::NonNegativeNumber);
   app.add_option("--shard", shard, "I/N: fly the flights whose index % N == I")->capture_default_str();
   app.add_option("--out-dir", out_dir, "directory of the JSON lines, aggregate.json and table.md")->capture_default_str();
   app.add_option("--merge", merge, "aggregate these JSON-lines files (no flight)");
   app.add_option("--time-limit", time_limit, "flight limit [s]")->capture_default_str()->check(CLI::PositiveNumber);
+  app.add_option("--methods", methods, "fly only these methods (comma-separated)")
+      ->delimiter(',')
+      ->check(CLI::IsMember({"kinojgm", "wu2021", "zhou_gpmpc"}))
+      ->capture_default_str();
   if (const int rc = cli::parse(app, argc, argv); rc >= 0) return rc;
   ::mkdir(out_dir.c_str(), 0755);
   if (!merge.empty()) {
@@ -270,12 +275,16 @@ int main(int argc, char** argv) {
   const bool tty = isatty(STDERR_FILENO);
   std::vector<json> lines;
   std::size_t index = 0, total = 0, done = 0, ok = 0;
-  const std::size_t all = std::size(kCases) * std::size(kMethods) * seeds.count();
+  auto flown = [&](const char* m) { return std::find(methods.begin(), methods.end(), m) != methods.end(); };
+  std::size_t n_methods = 0;
+  for (const char* m : kMethods) n_methods += flown(m);
+  const std::size_t all = std::size(kCases) * n_methods * seeds.count();
   for (std::size_t k = 0; k < all; ++k) total += (k % sn == static_cast<std::size_t>(si));
   index = 0;
   Stopwatch clock;
   for (const Case& c : kCases) {
     for (const char* m : kMethods) {
+      if (!flown(m)) continue;
       for (std::uint64_t s = seeds.first; s <= seeds.last && !g_stop; ++s) {
         if (index++ % sn != static_cast<std::size_t>(si)) continue;
         FlightScenario sc = FlightScenario::forestScenario(obstacles, s, c.n_f);

@@ -8,3 +8,6 @@ disturbance: estimator             # e_f from the ExternalForceEstimator
 disturbance_aware_planning: true   # the search plans with e_f
 disturbance_aware_control: true    # the NMPC is given e_f as a known external force
 use_corridors: false               # no corridor constraints in the MPC
+search:
+  kino_rs:
+    disturbance_aware: true        # Wu et al.'s search: commanded input grid, primitives move with u + e_f

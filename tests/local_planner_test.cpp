@@ -281,5 +281,45 @@ TEST(LocalPlanner, WorksWithTheKinoRsBaselineToo) {
   EXPECT_GT(f.min_clearance, 0.45 - 0.1);
 }
 
+/// Wu et al.'s baseline (KinoRs with e_f): the whole route is the prefix of every
+/// committed route, and checkSafe() holds committed routes to the commanded limit
+/// |a - e_f| <= a_max. A disturbance-blind KinoRs limits the kinematic |a| instead, so
+/// under a 2 m/s^2 wind its whole routes need up to a_max + |e_f|; every commit point H
+/// past the first such segment then fails, H stays at the plan start and the vehicle
+/// brakes into its safe routes at every replan (the Table II row: 0.5 m/s). With
+/// KinoRsParams::disturbance_aware the input grid is the commanded acceleration.
+TEST(LocalPlanner, DisturbanceAwareKinoRsWholeRoutesAreCommittableUnderWind) {
+  const Vec3 e_f(0, 2, 0);
+  SearchParams sp = searchParams();
+  sp.kino_rs.disturbance_aware = true;
+  // A known empty world: the whole route is safe to its end, so it is committed whole
+  // exactly when it meets the commanded limit.
+  {
+    ObstacleWorld world(Aabb{Vec3(-30, -30, -1), Vec3(30, 30, 5)});
+    VoxelMap map(mapParams());
+    ASSERT_TRUE(map.recenter(Vec3(0, 0, 1.5)));
+    map.loadWorld(world);
+    const Band band(map, 1.0, 2.4);
+    LocalPlanner<Band, KinoRs<Band>> planner(band, sp);
+    const LocalPlan& plan = planner.replan(0.0, KinoState{Vec3(0, 0, 1.5), Vec3::Zero()}, Vec3(25, 0, 1.5), e_f);
+    ASSERT_EQ(plan.status, Status::kOk) << plan.message;
+    EXPECT_LE(plan.whole.maxCommandedAcceleration(), sp.a_max * (1.0 + 1e-6));
+    EXPECT_NEAR(plan.t_commit_end, plan.whole.duration(), 1e-9) << "committed whole";
+    EXPECT_NEAR((plan.committed.endPosition() - plan.local_goal).norm(), 0.0, 1e-6);
+    EXPECT_LE(plan.stats.expanded, static_cast<std::size_t>(sp.max_expansions));
+  }
+  // One scan into a forest: H lies beyond the commit lead, so the next replan is not
+  // due at once, and the committed route meets the commanded limit.
+  for (std::uint64_t seed = 1; seed <= 4; ++seed) {
+    PartlySeen s(249, seed);
+    LocalPlanner<Band, KinoRs<Band>> planner(s.band, sp);
+    const LocalPlan& plan = planner.replan(0.0, KinoState{s.start, Vec3::Zero()}, s.goal, e_f);
+    ASSERT_EQ(plan.status, Status::kOk) << "seed " << seed << ": " << plan.message;
+    EXPECT_LE(plan.whole.maxCommandedAcceleration(), sp.a_max * (1.0 + 1e-6)) << "seed " << seed;
+    EXPECT_TRUE(planner.checkSafe(plan.committed, s.start)) << "seed " << seed;
+    EXPECT_GT(plan.t_commit_end, planner.options().commit_lead) << "seed " << seed;
+  }
+}
+
 }  // namespace
 }  // namespace kinojgm

@@ -636,6 +636,36 @@ TEST(KinoJss, ConstantDisturbanceKeepsCommandedAccelerationWithinTheLimit) {
   ::testing::Test::RecordProperty("kino_rs_max_commanded_acceleration", std::to_string(rs_worst));
 }
 
+TEST(KinoRs, DisturbanceAwareSearchKeepsTheCommandedAccelerationWithinTheLimit) {
+  // Wu et al.'s external-force-aware search (KinoRsParams::disturbance_aware): the input
+  // grid is the commanded acceleration, so |a - e_f| <= a_max holds on every route,
+  // the shot included; with e_f = 0 it is the Fast-Planner search exactly.
+  const Vec3 e_f(0.0, 2.0, 0.0);
+  int checked = 0;
+  for (const ForestCase& c : forests()) {
+    if (!c.solvable) continue;
+    SearchParams sp;
+    sp.time_budget = 0.0;  // bounded by work (max_nodes), never by the clock
+    sp.a_max = 4.0;        // 2 m/s^2 of manoeuvre on top of cancelling the wind
+    sp.kino_rs.disturbance_aware = true;
+    KinoRs<TestMap> rs(*c.map, sp);
+    const SearchResult r = rs.search(atRest(c.start), c.goal, e_f);
+    ASSERT_EQ(r.status, Status::kOk) << r.message;
+    EXPECT_TRUE(routeIsValid(r.route, *c.world, c.start, c.goal, e_f, sp));
+    EXPECT_LE(r.route.maxCommandedAcceleration(), sp.a_max * (1 + 1e-9));
+    // No wind: identical to the disturbance-blind search.
+    SearchParams blind = sp;
+    blind.kino_rs.disturbance_aware = false;
+    const SearchResult a = rs.search(atRest(c.start), c.goal);
+    const SearchResult b = KinoRs<TestMap>(*c.map, blind).search(atRest(c.start), c.goal);
+    ASSERT_TRUE(a.ok() && b.ok());
+    EXPECT_EQ(a.route.duration(), b.route.duration());
+    EXPECT_EQ(a.route.endPosition(), b.route.endPosition());
+    ++checked;
+  }
+  EXPECT_GE(checked, 3);
+}
+
 TEST(KinoJss, CompensatesAConstantCrossWindInFreeSpace) {
   // The goal straight ahead along x, a disturbance along y: the route stays on the
   // line while the commanded acceleration cancels the disturbance.

@@ -46,6 +46,9 @@ PipelineOptions kinojgmPreset() { return PipelineOptions{}; }
 PipelineOptions wu2021Preset() {
   PipelineOptions o;
   o.planner = PlannerKind::kKinoRs;
+  // Wu et al.'s kinodynamic search propagates its inputs under the estimated external
+  // force (commanded grid, kinematic u + e_f); Fast-Planner's (Zhou's row) does not.
+  o.search.kino_rs.disturbance_aware = true;
   o.controller = ControllerKind::kNmpc;
   o.disturbance_aware_planning = true;
   o.disturbance_aware_control = true;

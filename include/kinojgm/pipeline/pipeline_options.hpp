@@ -111,7 +111,8 @@ struct PipelineOptions {
 /// The presets of the paper's Table II.
 /// KinoJGM: Kino-JSS with e_f, the local planner, corridors, GP-MPC.
 PipelineOptions kinojgmPreset();
-/// Wu et al. 2021: Kino-RS + NMPC, both with e_f (disturbance-aware NMPC).
+/// Wu et al. 2021: Kino-RS + NMPC, both with e_f: the search propagates its commanded
+/// inputs under e_f (KinoRsParams::disturbance_aware), the NMPC is given e_f.
 PipelineOptions wu2021Preset();
 /// Zhou et al. + GP-MPC: Kino-RS + GP-MPC, neither given e_f (no disturbance awareness).
 PipelineOptions zhouGpMpcPreset();

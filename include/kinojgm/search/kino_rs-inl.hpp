@@ -59,7 +59,13 @@ Status KinoRs<Map>::search(const KinoState& start, const KinoState& goal, const 
   const double heu_w = rp.lambda_heu * (1.0 + rp.tie_breaker);
   const Vec3i goal_idx = detail::voxelIndex(goal.p, inv_res);
   const int tolerance = static_cast<int>(std::ceil(rp.shot_distance * inv_res - 1e-9));
-  const detail::AccelCheck shot_check = per_axis ? detail::AccelCheck::kPerAxis : detail::AccelCheck::kKinematicNorm;
+  // Wu et al.'s external-force-aware search: the grid is the commanded acceleration,
+  // the primitive moves with it plus e_f (see KinoRsParams::disturbance_aware).
+  const bool aware = rp.disturbance_aware && !per_axis;
+  const Vec3 e_kin = aware ? disturbance : Vec3::Zero();
+  const detail::AccelCheck shot_check = per_axis ? detail::AccelCheck::kPerAxis
+                                        : aware  ? detail::AccelCheck::kCommandedNorm
+                                                 : detail::AccelCheck::kKinematicNorm;
 
   ws_.reset();
   auto& nodes = ws_.nodes;
@@ -121,7 +127,8 @@ Status KinoRs<Map>::search(const KinoState& start, const KinoState& goal, const 
     const double speed0 = cv.norm();
     siblings.clear();
     const std::size_t n_dur = first ? init_durations_.size() : 1;
-    for (const Vec3& u : inputs_) {
+    for (const Vec3& u_in : inputs_) {
+      const Vec3 u = u_in + e_kin;  // the kinematic acceleration; u_in = u - e_f when aware
       for (std::size_t di = 0; di < n_dur; ++di) {
         const double tau = first ? init_durations_[di] : rp.max_tau;
         ++st.generated;
@@ -141,7 +148,7 @@ Status KinoRs<Map>::search(const KinoState& start, const KinoState& goal, const 
           continue;
         }
         if (key == ckey) continue;  // same voxel as the parent
-        const double g = cg + (u.squaredNorm() + rp.w_time) * tau;
+        const double g = cg + (u_in.squaredNorm() + rp.w_time) * tau;
         // Siblings (nodes created by this expansion) in the same voxel keep the lower f.
         std::uint32_t sibling = detail::kNoNode;
         for (const std::uint32_t s : siblings)

@@ -67,10 +67,14 @@ namespace kinojgm {
 /// 8. A start above v_max is accepted (Fast-Planner issue #184): see
 ///    SearchParams::overspeed_decay.
 ///
-/// KinoRs is disturbance-blind: its primitives take u as the kinematic acceleration and
-/// limit |u| (or |u_i|) by a_max. The disturbance e_f given to search() is only used to
-/// record each segment's commanded acceleration a - e_f in the route, which may then
-/// exceed a_max (the paper's argument for Kino-JSS).
+/// By default KinoRs is disturbance-blind: its primitives take u as the kinematic
+/// acceleration and limit |u| (or |u_i|) by a_max. The disturbance e_f given to search()
+/// is only used to record each segment's commanded acceleration a - e_f in the route,
+/// which may then exceed a_max (the paper's argument for Kino-JSS). With
+/// KinoRsParams::disturbance_aware (Wu et al. 2021's external-force-aware search, the
+/// Table II baseline) u is the commanded acceleration instead: every primitive moves
+/// with u + e_f and the shot is checked on |a - e_f|, so the whole route keeps
+/// |a - e_f| <= a_max, the limit LocalPlanner::checkSafe() holds committed routes to.
 ///
 /// Cost: one expansion propagates 125 primitives (500 at the first), each checked at
 /// about |v| tau / (resolution_map / 2) map samples. No allocation per search after the
@@ -94,8 +98,8 @@ class KinoRs {
   void setMap(const Map& map) { map_ = &map; }
 
   /// Searches a route from `start` to `goal` (goal.v is the velocity to arrive with;
-  /// |goal.v| <= v_max). `disturbance` (e_f [m/s^2]) is not used by the search, only
-  /// recorded (see the class comment). Writes everything into *out, reusing its
+  /// |goal.v| <= v_max). `disturbance` (e_f [m/s^2]) is only recorded, or with
+  /// KinoRsParams::disturbance_aware propagated (see the class comment). Writes everything into *out, reusing its
   /// storage, and returns out->status.
   Status search(const KinoState& start, const KinoState& goal, const Vec3& disturbance, SearchResult* out);
 

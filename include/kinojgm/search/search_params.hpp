@@ -56,6 +56,16 @@ struct KinoRsParams {
   double shot_distance{1.0};
   /// Norm of the limits, see LimitNorm.
   LimitNorm limit_norm{LimitNorm::kEuclidean};
+  /// Whether the search accounts for the disturbance e_f given to search(), as the
+  /// external-force-aware kinodynamic search of Wu et al. 2021 ("External forces
+  /// resilient safe motion planning for quadrotor", RA-L; the paper's Table II
+  /// baseline) does: the input grid is then the *commanded* acceleration u (|u| <=
+  /// a_max, so the route's |a - e_f| <= a_max), the primitives move with the kinematic
+  /// acceleration u + e_f, and the analytic shot is checked on |a - e_f|. false
+  /// (Fast-Planner, Zhou et al. 2019): the grid is the kinematic acceleration and e_f
+  /// is only recorded (the route's |a - e_f| may exceed a_max). The two coincide when
+  /// e_f = 0. Not used with LimitNorm::kPerAxis (per-axis limits stay kinematic).
+  bool disturbance_aware{false};
 
   /// kInvalidArgument for non-finite or non-positive durations, init_durations < 1,
   /// accel_levels even or < 3, w_time < 0, lambda_heu < 0, tie_breaker < 0,
