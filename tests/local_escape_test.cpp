@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
 
 #include "kinojgm/local/altitude_band.hpp"
 #include "kinojgm/local/escape.hpp"
@@ -57,6 +58,31 @@ TEST(Escape, FromInsideTheMarginReachesAFreeVoxelWithoutApproachingTheObstacle) 
   // The map's voxel cubes lie within a voxel diagonal of the true surface.
   EXPECT_GE(closest, std::min(c0, o.min_clearance) - o.clearance_slack - std::sqrt(3.0) * 0.1);
   EXPECT_GT(s.world.distance(e.route.endPosition()), c0) << "moves away from the trunk";
+}
+
+TEST(Escape, TheGroundCountsAsAnObstacleSoASinkingVehicleStopsAboveIt) {
+  Trunk s;  // the map holds no floor: the camera rarely sees it
+  const Vec3 p(2.5, 0.0, 0.6);
+  const Vec3 v(0.0, 0.0, -1.2);  // sinking
+  EscapeOptions o;
+  o.a_max = 4.25;
+  o.floor_z = 0.0;
+  const EscapeResult e = planEscape(s.map, KinoState{p, v}, Vec3::Zero(), o);
+  ASSERT_EQ(e.status, Status::kOk) << e.message;
+  EXPECT_NEAR(e.start_clearance, 0.6, 1e-9) << "the ground is the nearest obstacle";
+  double lowest = 1e9;
+  forEachSample(e.route, [&](const RouteSample& q) { lowest = std::min(lowest, q.p.z()); });
+  EXPECT_GE(lowest, std::min(0.6, o.min_clearance) - o.clearance_slack - 1e-9);
+  // Too low to stop in time: a best effort, flagged, that keeps the most height.
+  const EscapeResult low = planEscape(s.map, KinoState{Vec3(2.5, 0.0, 0.2), Vec3(0.0, 0.0, -2.0)}, Vec3::Zero(), o);
+  ASSERT_FALSE(low.route.empty()) << low.message;
+  EXPECT_EQ(low.status, Status::kInfeasible);
+  double low_lowest = 1e9;
+  forEachSample(low.route, [&](const RouteSample& q) { low_lowest = std::min(low_lowest, q.p.z()); });
+  // The straight brake at a_max is the best possible: 2^2 / (2 a_max) of sinking.
+  EXPECT_NEAR(low_lowest, 0.2 - 4.0 / (2.0 * o.a_max), 0.02);
+  o.floor_z = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_EQ(planEscape(s.map, KinoState{p, v}, Vec3::Zero(), o).status, Status::kInvalidArgument);
 }
 
 TEST(Escape, MovingTowardsTheObstacleBrakesFirstAndEndsOutsideTheMargin) {

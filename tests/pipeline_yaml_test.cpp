@@ -261,6 +261,7 @@ void eachField(F&& f, O&... o) {
   KF(escape.min_clearance);
   KF(escape.clearance_slack);
   KF(escape.hold_duration);
+  KF(escape.floor_z);
 }
 #undef KF
 

@@ -424,6 +424,7 @@ void describe(V& v, EscapeOptions& p) {
   v("min_clearance", p.min_clearance);
   v("clearance_slack", p.clearance_slack);
   v("hold_duration", p.hold_duration);
+  v("floor_z", p.floor_z);
 }
 
 template <class V>

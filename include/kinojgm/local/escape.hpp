@@ -29,7 +29,8 @@
 ///    The one keeping more clearance is taken.
 /// 3. Clearance: every 0.02 s the distance from the route to the nearest Occupied
 ///    voxel cube of the window (brute force over the occupied voxels near the
-///    candidates, exact for axis-aligned cubes). A candidate is accepted when that
+///    candidates, exact for axis-aligned cubes) or to the ground plane floor_z. A
+///    candidate is accepted when that
 ///    clearance never drops below min(c_0, min_clearance) - clearance_slack, c_0 the
 ///    clearance at the start: the vehicle never moves closer to an obstacle than it
 ///    already is (unless c_0 is already comfortable). If no candidate is accepted the
@@ -70,11 +71,19 @@ struct EscapeOptions {
   double min_clearance{0.35};
   double clearance_slack{0.01};  ///< [m], >= 0.
   double hold_duration{1.0};     ///< Rest segment appended at the target [s], > 0.
+  /// Height of the ground [m] (-inf: none). The plane z = floor_z counts as an obstacle
+  /// in the clearance, so an escape never dives closer to the ground than the vehicle
+  /// is (the forward camera rarely sees the floor, so the map does not hold it: escapes
+  /// from a sinking state otherwise chained down to the floor, seeds 16 and 18 in
+  /// [0, 2, 0]). Not NaN.
+  double floor_z{-std::numeric_limits<double>::infinity()};
 
   /// kInvalidArgument naming the first invalid field.
   Check validate() const {
     auto pos = [](double x) { return std::isfinite(x) && x > 0.0; };
     if (!pos(search_radius)) return Error(Status::kInvalidArgument, "EscapeOptions: search_radius must be > 0");
+    if (std::isnan(floor_z) || floor_z == std::numeric_limits<double>::infinity())
+      return Error(Status::kInvalidArgument, "EscapeOptions: floor_z must be a height or -inf");
     if (max_candidates < 1) return Error(Status::kInvalidArgument, "EscapeOptions: max_candidates must be >= 1");
     if (!pos(v_max) || !pos(a_max)) return Error(Status::kInvalidArgument, "EscapeOptions: v_max and a_max must be > 0");
     if (!pos(min_duration) || !pos(duration_step) || !std::isfinite(max_duration) || max_duration < min_duration)
@@ -97,7 +106,7 @@ struct EscapeResult {
   std::string message;
   Route route;                   ///< The escape route, ending at rest at `target`.
   Vec3 target{Vec3::Zero()};     ///< Centre of the chosen free voxel [m].
-  double start_clearance{0.0};   ///< Clearance of the start to the occupied voxels [m].
+  double start_clearance{0.0};   ///< Clearance of the start to the occupied voxels and the ground [m].
   double min_clearance{0.0};     ///< Smallest clearance along the route [m].
   int candidates{0};             ///< Candidate targets evaluated.
   bool ok() const { return status == Status::kOk; }
@@ -199,7 +208,7 @@ EscapeResult planEscape(const Map& map, const KinoState& start, const Vec3& e_f,
   map.forEachOccupied(Aabb{start.p - Vec3::Constant(box_half), start.p + Vec3::Constant(box_half)},
                       [&](const Vec3& c) { occupied.push_back(c); });
   auto clearance = [&](const Vec3& p) {
-    double c = std::numeric_limits<double>::infinity();
+    double c = p.z() - options.floor_z;  // the ground (infinite without one)
     for (const Vec3& o : occupied) c = std::min(c, detail::pointCubeDistance(p, o, res));
     return c;
   };

@@ -107,6 +107,7 @@ struct PipelineOptions {
   EscapeOptions escape{[] {
     EscapeOptions e;
     e.a_max = 4.25;
+    e.floor_z = 0.0;  // the ground of the world frame
     return e;
   }()};
 
