@@ -232,6 +232,28 @@ TEST(FlightJson, MinimalDocumentGetsTheDocumentedDefaults) {
   EXPECT_TRUE(r.samples[0].q.coeffs().isApprox(Quat::Identity().coeffs()));
 }
 
+TEST(FlightJson, WritersRefuseToReplaceADeviceOrALink) {
+  FlightRecord r;
+  FlightSample s;
+  r.samples.push_back(s);
+  // /dev/null is a character device: a temporary + rename would make it a regular file.
+  const Check dev = writeFlightJson(r, "/dev/null");
+  EXPECT_EQ(dev.status(), Status::kIoError);
+  EXPECT_NE(dev.message().find("not a regular file"), std::string::npos) << dev.message();
+  EXPECT_TRUE(std::filesystem::is_character_file("/dev/null"));
+  const std::string target = ::testing::TempDir() + "kinojgm_flight_link_target.json";
+  const std::string link = ::testing::TempDir() + "kinojgm_flight_link.json";
+  std::remove(link.c_str());
+  ASSERT_TRUE(writeFlightJson(r, target));
+  std::error_code ec;
+  std::filesystem::create_symlink(target, link, ec);
+  ASSERT_FALSE(ec) << ec.message();
+  EXPECT_EQ(writeFlightJson(r, link).status(), Status::kIoError);
+  EXPECT_TRUE(std::filesystem::is_symlink(std::filesystem::symlink_status(link)));
+  std::remove(link.c_str());
+  std::remove(target.c_str());
+}
+
 TEST(FlightJson, MissingFileIsAnIoErrorNamingThePath) {
   FlightRecord r;
   const Check c = readFlightJson("/nonexistent/dir/FLIGHT.json", &r);

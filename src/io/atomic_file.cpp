@@ -3,6 +3,8 @@
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
+#include <filesystem>
+#include <system_error>
 #include <fstream>
 #include <random>
 #include <sstream>
@@ -12,6 +14,16 @@ namespace detail {
 
 Check writeFileAtomically(const std::string& path, std::string_view content) {
   if (path.empty()) return Error(Status::kIoError, "cannot write a file with an empty path");
+  // The temporary + rename below would replace a device node (/dev/null: that happened
+  // once, as root), a FIFO, a socket or a symbolic link by a regular file: refuse.
+  std::error_code ec;
+  const std::filesystem::file_status st = std::filesystem::symlink_status(path, ec);
+  if (!ec && std::filesystem::exists(st) && !std::filesystem::is_regular_file(st))
+    return Error(Status::kIoError, "'" + path + "' exists and is not a regular file (" +
+                                       (std::filesystem::is_symlink(st)     ? "a symbolic link"
+                                        : std::filesystem::is_directory(st) ? "a directory"
+                                                                            : "a device, FIFO or socket") +
+                                       "); not replaced");
   // A random suffix keeps two writers of the same path from sharing a temporary file.
   std::random_device rd;
   const std::string tmp = path + ".tmp" + std::to_string(rd() % 1000000u);
