@@ -18,7 +18,7 @@
 // and their failures, compute time per control step (p50 / p99).
 //
 //   table2_closed_loop [--seeds A..B] [--obstacles N] [--shard I/N] [--out-dir DIR]
-//                      [--merge FILE...] [--time-limit S]
+//                      [--merge FILE...] [--time-limit S] [--methods M,...] [--pictures SEED]
 //
 // Each flight appends one JSON line to DIR/flights-<I>of<N>.jsonl as soon as it lands
 // (so Ctrl-C keeps every finished flight); the flights are enumerated (case, method,
@@ -98,6 +98,8 @@ json flightLine(const std::string& c, const std::string& m, std::uint64_t seed, 
   j["rescues"] = r->rescues;
   j["step_p50"] = r->step.p50;
   j["step_p99"] = r->step.p99;
+  j["step_cpu_p50"] = r->step_cpu.p50;
+  j["step_cpu_p99"] = r->step_cpu.p99;
   j["mean_speed"] = r->mean_speed;
   return j;
 }
@@ -229,6 +231,28 @@ std::vector<json> readLines(const std::vector<std::string>& files, bool* ok) {
   return out;
 }
 
+/// The pictures of one flight: top view (Fig. 7), time series (Fig. 8), viewer page.
+void writePictures(const FlightResult& r, const std::string& out_dir, const std::string& case_name, const char* method,
+                   std::uint64_t seed) {
+  std::string tag = case_name + "_" + method;
+  std::replace(tag.begin(), tag.end(), ',', '_');
+  const std::string dir = out_dir + "/pictures";
+  ::mkdir(dir.c_str(), 0755);
+  const std::string sub = dir + "/" + tag;
+  ::mkdir(sub.c_str(), 0755);
+  FlightRecord record = r.record;
+  record.name = std::string(method) + ", seed " + std::to_string(seed) + ", n_f = [" + case_name + "] m/s^2: " +
+                r.reason + (r.success ? "" : " (failed)");
+  auto report = [](const Check& c) {
+    if (!c) std::cerr << "table2_closed_loop: pictures: " << c.message() << "\n";
+  };
+  report(writeFlightTopViewSvg(record, sub + "/top.svg"));
+  FlightTimeSeriesOptions ts;
+  ts.title = record.name;
+  report(writeFlightTimeSeriesSvg(r.log, sub + "/timeseries.svg", ts));
+  if (flightViewerAvailable()) report(writeFlightHtml(record, sub + "/flight.html"));
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -240,6 +264,7 @@ int main(int argc, char** argv) {
   std::vector<std::string> merge;
   double time_limit = 60.0;
   std::vector<std::string> methods(std::begin(kMethods), std::end(kMethods));
+  long long pictures_seed = -1;
   cli::addSeedRangeOption(app, "--seeds", &seeds, "seeds flown by every case and method");
   app.add_option("--obstacles", obstacles, "trunks in the 40 x 40 m forest")->capture_default_str()->check(CLI::NonNegativeNumber);
   app.add_option("--shard", shard, "I/N: fly the flights whose index % N == I")->capture_default_str();
@@ -250,6 +275,10 @@ int main(int argc, char** argv) {
       ->delimiter(',')
       ->check(CLI::IsMember({"kinojgm", "wu2021", "zhou_gpmpc"}))
       ->capture_default_str();
+  app.add_option("--pictures", pictures_seed,
+                 "record this seed's flights and write DIR/pictures/<case>_<method>/{top.svg, timeseries.svg, "
+                 "flight.html} (the paper's Fig. 7 and 8 and the 3-D viewer)")
+      ->check(CLI::NonNegativeNumber);
   if (const int rc = cli::parse(app, argc, argv); rc >= 0) return rc;
   ::mkdir(out_dir.c_str(), 0755);
   if (!merge.empty()) {
@@ -289,7 +318,10 @@ int main(int argc, char** argv) {
         if (index++ % sn != static_cast<std::size_t>(si)) continue;
         FlightScenario sc = FlightScenario::forestScenario(obstacles, s, c.n_f);
         sc.time_limit = time_limit;
+        const bool pictures = pictures_seed >= 0 && s == static_cast<std::uint64_t>(pictures_seed);
+        sc.record = pictures;
         const Result<FlightResult> r = runFlight(sc, preset(m));
+        if (pictures && r) writePictures(*r, out_dir, c.name, m, s);
         json j = flightLine(c.name, m, s, r);
         out << j.dump() << "\n" << std::flush;
         ok += j.value("success", false);
