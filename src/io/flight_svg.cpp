@@ -22,20 +22,6 @@ std::string num(double v, int digits = 2) {
   return buf;
 }
 
-std::string escapeXml(const std::string& s) {
-  std::string out;
-  for (const char c : s) {
-    switch (c) {
-      case '<': out += "&lt;"; break;
-      case '>': out += "&gt;"; break;
-      case '&': out += "&amp;"; break;
-      case '"': out += "&quot;"; break;
-      default: out += c;
-    }
-  }
-  return out;
-}
-
 /// `count` indices spread evenly over [0, n), first and last included (all when n <= count).
 std::vector<std::size_t> evenIndices(std::size_t n, std::size_t count) {
   std::vector<std::size_t> idx;

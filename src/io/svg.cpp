@@ -13,7 +13,9 @@ std::string fmt(double v) {
   std::snprintf(buf, sizeof(buf), "%.2f", v);
   return buf;
 }
-std::string escape(const std::string& s) {
+}  // namespace
+
+std::string escapeXml(const std::string& s) {
   std::string out;
   for (const char c : s) {
     switch (c) {
@@ -26,7 +28,6 @@ std::string escape(const std::string& s) {
   }
   return out;
 }
-}  // namespace
 
 SvgWriter::SvgWriter(const Vec2& min_xy, const Vec2& max_xy, double pixels_per_metre)
     : min_(min_xy), max_(max_xy), scale_(pixels_per_metre > 0.0 ? pixels_per_metre : 20.0) {}
@@ -37,7 +38,7 @@ double SvgWriter::py(double y) const { return (max_.y() - y) * scale_; }
 void SvgWriter::circle(const Vec2& c, double r, const std::string& fill, const std::string& stroke,
                        double stroke_width) {
   body_ += "<circle cx=\"" + fmt(px(c.x())) + "\" cy=\"" + fmt(py(c.y())) + "\" r=\"" + fmt(r * scale_) +
-           "\" fill=\"" + escape(fill) + "\" stroke=\"" + escape(stroke) + "\" stroke-width=\"" +
+           "\" fill=\"" + escapeXml(fill) + "\" stroke=\"" + escapeXml(stroke) + "\" stroke-width=\"" +
            fmt(stroke_width * scale_) + "\"/>\n";
 }
 
@@ -45,7 +46,7 @@ void SvgWriter::rect(const Vec2& lo, const Vec2& hi, const std::string& fill, co
                      double stroke_width) {
   body_ += "<rect x=\"" + fmt(px(lo.x())) + "\" y=\"" + fmt(py(hi.y())) + "\" width=\"" +
            fmt((hi.x() - lo.x()) * scale_) + "\" height=\"" + fmt((hi.y() - lo.y()) * scale_) + "\" fill=\"" +
-           escape(fill) + "\" stroke=\"" + escape(stroke) + "\" stroke-width=\"" + fmt(stroke_width * scale_) +
+           escapeXml(fill) + "\" stroke=\"" + escapeXml(stroke) + "\" stroke-width=\"" + fmt(stroke_width * scale_) +
            "\"/>\n";
 }
 
@@ -55,7 +56,7 @@ void SvgWriter::polyline(const std::vector<Vec2>& pts, const std::string& stroke
   for (const Vec2& p : pts)
     if (p.allFinite()) points += fmt(px(p.x())) + "," + fmt(py(p.y())) + " ";
   if (points.empty()) return;
-  body_ += "<polyline fill=\"none\" stroke=\"" + escape(stroke) + "\" stroke-width=\"" +
+  body_ += "<polyline fill=\"none\" stroke=\"" + escapeXml(stroke) + "\" stroke-width=\"" +
            fmt(stroke_width * scale_) + "\"";
   if (opacity < 1.0) body_ += " stroke-opacity=\"" + fmt(std::max(0.0, opacity)) + "\"";
   body_ += " points=\"" + points + "\"/>\n";
@@ -64,7 +65,7 @@ void SvgWriter::polyline(const std::vector<Vec2>& pts, const std::string& stroke
 void SvgWriter::line(const Vec2& a, const Vec2& b, const std::string& stroke, double stroke_width, double opacity) {
   if (!a.allFinite() || !b.allFinite()) return;
   body_ += "<line x1=\"" + fmt(px(a.x())) + "\" y1=\"" + fmt(py(a.y())) + "\" x2=\"" + fmt(px(b.x())) +
-           "\" y2=\"" + fmt(py(b.y())) + "\" stroke=\"" + escape(stroke) + "\" stroke-width=\"" +
+           "\" y2=\"" + fmt(py(b.y())) + "\" stroke=\"" + escapeXml(stroke) + "\" stroke-width=\"" +
            fmt(stroke_width * scale_) + "\" stroke-linecap=\"round\"";
   if (opacity < 1.0) body_ += " stroke-opacity=\"" + fmt(std::max(0.0, opacity)) + "\"";
   body_ += "/>\n";
@@ -80,8 +81,8 @@ void SvgWriter::polygon(const std::vector<Vec2>& pts, const std::string& fill, d
       ++n;
     }
   if (n < 3) return;
-  body_ += "<polygon fill=\"" + escape(fill) + "\" fill-opacity=\"" + fmt(std::clamp(fill_opacity, 0.0, 1.0)) +
-           "\" stroke=\"" + escape(stroke) + "\" stroke-width=\"" + fmt(stroke_width * scale_) +
+  body_ += "<polygon fill=\"" + escapeXml(fill) + "\" fill-opacity=\"" + fmt(std::clamp(fill_opacity, 0.0, 1.0)) +
+           "\" stroke=\"" + escapeXml(stroke) + "\" stroke-width=\"" + fmt(stroke_width * scale_) +
            "\" stroke-opacity=\"" + fmt(std::clamp(stroke_opacity, 0.0, 1.0)) + "\" points=\"" + points + "\"/>\n";
 }
 
@@ -95,7 +96,7 @@ void SvgWriter::endGroup() { body_ += "</g>\n"; }
 
 void SvgWriter::text(const Vec2& p, const std::string& s, double font_px, const std::string& fill) {
   body_ += "<text x=\"" + fmt(px(p.x())) + "\" y=\"" + fmt(py(p.y())) + "\" font-size=\"" + fmt(font_px) +
-           "\" font-family=\"sans-serif\" fill=\"" + escape(fill) + "\">" + escape(s) + "</text>\n";
+           "\" font-family=\"sans-serif\" fill=\"" + escapeXml(fill) + "\">" + escapeXml(s) + "</text>\n";
 }
 
 std::string SvgWriter::str() const {

@@ -63,6 +63,9 @@ class SvgWriter {
   std::string body_;
 };
 
+/// `s` with the XML special characters < > & " escaped (text and attribute values).
+std::string escapeXml(const std::string& s);
+
 /// Draws the obstacles of `world` (cylinders as discs, boxes other than a floor as
 /// rectangles) over its bounds.
 void drawWorldTopView(SvgWriter& svg, const ObstacleWorld& world);
