@@ -212,18 +212,7 @@ TEST(SmallLp, MatchesVertexEnumerationOnRandomBoundedPrograms) {
 // ---------------------------------------------------------------------------
 // Polytope
 
-Polytope boxPolytope(const Vec3& lo, const Vec3& hi) {
-  Polytope P;
-  P.A.resize(6, 3);
-  P.b.resize(6);
-  for (int j = 0; j < 3; ++j) {
-    P.A.row(2 * j) = Vec3::Unit(j).transpose();
-    P.b[2 * j] = hi[j];
-    P.A.row(2 * j + 1) = -Vec3::Unit(j).transpose();
-    P.b[2 * j + 1] = -lo[j];
-  }
-  return P;
-}
+Polytope boxPolytope(const Vec3& lo, const Vec3& hi) { return Polytope::box(lo, hi); }
 
 TEST(Polytope, ContainsAndShrunkFollowTheFaces) {
   const Polytope P = boxPolytope(Vec3(0, 0, 0), Vec3(2, 1, 1));

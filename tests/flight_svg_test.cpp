@@ -17,18 +17,7 @@ namespace {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
-Polytope box(const Vec3& lo, const Vec3& hi) {
-  Polytope p;
-  p.A.resize(6, 3);
-  p.b.resize(6);
-  for (int k = 0; k < 3; ++k) {
-    p.A.row(2 * k) = Vec3::Unit(k).transpose();
-    p.b[2 * k] = hi[k];
-    p.A.row(2 * k + 1) = -Vec3::Unit(k).transpose();
-    p.b[2 * k + 1] = -lo[k];
-  }
-  return p;
-}
+Polytope box(const Vec3& lo, const Vec3& hi) { return Polytope::box(lo, hi); }
 
 double signedArea(const std::vector<Vec2>& poly) {
   double a2 = 0.0;

@@ -19,18 +19,7 @@ namespace {
 
 namespace fs = std::filesystem;
 
-Polytope cube(const Vec3& lo, const Vec3& hi) {
-  Polytope p;
-  p.A.resize(6, 3);
-  p.b.resize(6);
-  for (int k = 0; k < 3; ++k) {
-    p.A.row(2 * k) = Vec3::Unit(k).transpose();
-    p.b[2 * k] = hi[k];
-    p.A.row(2 * k + 1) = -Vec3::Unit(k).transpose();
-    p.b[2 * k + 1] = -lo[k];
-  }
-  return p;
-}
+Polytope cube(const Vec3& lo, const Vec3& hi) { return Polytope::box(lo, hi); }
 
 FlightRecord sampleRecord() {
   FlightRecord r;

@@ -31,6 +31,20 @@ struct Polytope {
   FaceMatrix A;       ///< Outward unit face normals, one per row.
   Eigen::VectorXd b;  ///< Offsets [m]: face i is a_i' p = b_i.
 
+  /// The axis-aligned box [lo, hi]: six faces, in the order +x, -x, +y, -y, +z, -z.
+  static Polytope box(const Vec3& lo, const Vec3& hi) {
+    Polytope p;
+    p.A.resize(6, 3);
+    p.b.resize(6);
+    for (int k = 0; k < 3; ++k) {
+      p.A.row(2 * k) = Vec3::Unit(k).transpose();
+      p.b[2 * k] = hi[k];
+      p.A.row(2 * k + 1) = -Vec3::Unit(k).transpose();
+      p.b[2 * k + 1] = -lo[k];
+    }
+    return p;
+  }
+
   /// Number of faces (rows).
   int numFaces() const { return static_cast<int>(A.rows()); }
   /// True iff a_i' p <= b_i - margin for every face: p lies in the polytope shrunk by
