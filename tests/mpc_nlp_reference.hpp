@@ -11,6 +11,7 @@
 #include <Eigen/Dense>
 #include <cmath>
 #include <functional>
+#include <stdexcept>
 #include <vector>
 
 #include "kinojgm/model/quadrotor_model.hpp"
@@ -38,7 +39,13 @@ struct MpcNlpProblem {
   int numSoft(int k) const {
     if (k < 1) return 0;
     const int np = k < static_cast<int>(poly_A.size()) ? static_cast<int>(poly_A[k].rows()) : 0;
-    return np + (options.max_speed > 0.0 ? 1 : 0);
+    return np + (options.max_speed > 0.0 ? 1 : 0) + (options.max_tilt > 0.0 ? 4 : 0) +
+           (options.max_tilt_rate > 0.0 ? 4 : 0);
+  }
+  /// L1 penalty of soft row i of stage k (the tilt and rate rows, last, have their own).
+  double l1Penalty(int k, int i) const {
+    const int attitude_rows = (options.max_tilt > 0.0 ? 4 : 0) + (options.max_tilt_rate > 0.0 ? 4 : 0);
+    return i >= numSoft(k) - attitude_rows ? options.attitude_l1_penalty : options.soft_l1_penalty;
   }
 };
 
@@ -132,7 +139,17 @@ class MpcNlp {
     int i = 0;
     if (k < static_cast<int>(p_.poly_A.size()))
       for (; i < p_.poly_A[k].rows(); ++i) g(i) = p_.poly_A[k].row(i).dot(x.segment<3>(0)) - p_.poly_b[k](i);
-    if (p_.options.max_speed > 0.0) g(i) = x.segment<3>(3).norm() - p_.options.max_speed;
+    if (p_.options.max_speed > 0.0) g(i++) = x.segment<3>(3).norm() - p_.options.max_speed;
+    if (p_.options.max_tilt > 0.0) {
+      // The tilt row from Eigen's rotation matrix (independent of the Mpc's closed form).
+      const Quat q(x(6), x(7), x(8), x(9));
+      const Vec3 b = q.normalized().toRotationMatrix().col(2);
+      const double edge = std::tan(0.5 * p_.options.max_tilt) * (1.0 + b.z());
+      for (const double v : {b.x(), -b.x(), b.y(), -b.y()}) g(i++) = v - edge;
+    }
+    if (p_.options.max_tilt_rate > 0.0)
+      for (int a = 0; a < 2; ++a)
+        for (const double sgn : {1.0, -1.0}) g(i++) = sgn * x(10 + a) - p_.options.max_tilt_rate;
     return g;
   }
 
@@ -147,7 +164,7 @@ class MpcNlp {
       if (k < p_.N()) f += 0.5 * wu * (u(z, k) - uh).squaredNorm();
       for (int i = 0; i < layout_.ng[k]; ++i) {
         const double s = z[layout_.s_off[k] + i];
-        f += p_.options.soft_l1_penalty * s + 0.5 * p_.options.soft_l2_penalty * s * s;
+        f += p_.l1Penalty(k, i) * s + 0.5 * p_.options.soft_l2_penalty * s * s;
       }
     }
     return f;
@@ -163,9 +180,12 @@ class MpcNlp {
 /// The NLP for Ipopt: exact first derivatives; the Hessian is the Gauss-Newton
 /// Hessian of the cost (the same curvature information the SQP uses) plus the exact
 /// curvature of the speed rows; the dynamics' second derivatives are left out.
-/// `z0` is the starting point (the SQP's: the reference and hover thrust).
+/// `z0` is the starting point (the SQP's: the reference and hover thrust). Polytope and
+/// speed rows only: a problem with tilt or rate rows (MpcOptions::max_tilt, max_tilt_rate) is refused.
 inline SparseNlp buildIpoptNlp(const MpcNlp& nlp, const std::vector<double>& z0) {
   const MpcNlpProblem& p = nlp.problem();
+  if (p.options.max_tilt > 0.0 || p.options.max_tilt_rate > 0.0)
+    throw std::invalid_argument("buildIpoptNlp: the tilt and rate rows are not modelled");
   const NlpLayout& L = nlp.layout();
   const int N = p.N();
   SparseNlp s;

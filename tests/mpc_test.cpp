@@ -4,9 +4,11 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Dense>
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "kinojgm/core/random.hpp"
@@ -294,8 +296,10 @@ struct ActiveProblem {
   }
 };
 
-TEST(Mpc, FullSqpSolutionSatisfiesTheNlpKktConditionsByFiniteDifferences) {
-  ActiveProblem P;
+/// Solves P by full SQP and checks the solution against the NLP's KKT conditions,
+/// evaluated independently (tests/mpc_nlp_reference.hpp) by finite differences.
+/// Returns the number of active tilt and tilt-rate rows.
+int expectKktByFiniteDifferences(ActiveProblem P) {
   // Tight tolerances (relative to the dual scale, here the L1 penalty 1e3): the checks
   // below are absolute.
   P.opt.sqp_tol_stat = 1e-9;
@@ -304,7 +308,8 @@ TEST(Mpc, FullSqpSolutionSatisfiesTheNlpKktConditionsByFiniteDifferences) {
   Mpc<> mpc(P.opt);
   P.configure(&mpc);
   const MpcSolution& sol = mpc.solve(P.x0, P.e_f);
-  ASSERT_EQ(sol.status, Status::kOk) << sol.message;
+  EXPECT_EQ(sol.status, Status::kOk) << sol.message;
+  if (sol.status != Status::kOk) return 0;
   EXPECT_GT(sol.sqp_iterations, 2);
   const int N = P.opt.horizon;
   const MpcNlp nlp(P.nlpProblem());
@@ -330,11 +335,14 @@ TEST(Mpc, FullSqpSolutionSatisfiesTheNlpKktConditionsByFiniteDifferences) {
       active_u += y.lam_lbu[k](j) > 1e-3 || y.lam_ubu[k](j) > 1e-3;
     }
   }
-  const double zl = P.opt.soft_l1_penalty, Zl = P.opt.soft_l2_penalty;
+  const double Zl = P.opt.soft_l2_penalty, zl0 = P.opt.soft_l1_penalty;
+  int active_tilt = 0;
   for (int k = 1; k <= N; ++k) {
     const Eigen::VectorXd g = nlp.softValues(k, sol.x[k]);
     for (int i = 0; i < g.size(); ++i) {
+      const double zl = nlp.problem().l1Penalty(k, i);
       const double s = std::max(0.0, g(i)), lg = y.lam_g[k](i), ls = y.lam_s[k](i);
+      if (nlp.problem().l1Penalty(k, i) == P.opt.attitude_l1_penalty && P.opt.attitude_l1_penalty != zl0) active_tilt += lg > 1e-3;
       EXPECT_GE(lg, 0.0);
       EXPECT_GE(ls, 0.0);
       EXPECT_LT(lg * (s - g(i)), 2e-6);
@@ -393,6 +401,21 @@ TEST(Mpc, FullSqpSolutionSatisfiesTheNlpKktConditionsByFiniteDifferences) {
     for (int i = 0; i < g.size(); ++i) z[nlp.layout().s_off[k] + i] = std::max(0.0, g(i));
   }
   EXPECT_NEAR(sol.cost, nlp.objective(z.data()), 1e-9 * sol.cost);
+  return active_tilt;
+}
+
+TEST(Mpc, FullSqpSolutionSatisfiesTheNlpKktConditionsByFiniteDifferences) {
+  EXPECT_EQ(expectKktByFiniteDifferences(ActiveProblem{}), 0);
+}
+
+TEST(Mpc, FullSqpSolutionWithActiveTiltAndRateBoundsSatisfiesTheKktConditionsByFiniteDifferences) {
+  // The lemniscate's 2.9 m/s^2 and the tilted start ask for about 17 deg; 14 deg binds.
+  // (The Gauss-Newton SQP converges linearly: at 10 deg it needs more than 3000
+  // iterations; the real-time iteration does not iterate.)
+  ActiveProblem P;
+  P.opt.max_tilt = 14.0 * kPi / 180.0;
+  P.opt.max_tilt_rate = 1.0;  // the tilted start's rates and the lemniscate's turn need more
+  EXPECT_GT(expectKktByFiniteDifferences(P), 0);
 }
 
 TEST(Mpc, FullSqpReachesIpoptsCostOnTheSameNlp) {
@@ -560,6 +583,67 @@ TEST(MpcClosedLoop, ActivePolytopesKeepTheTruePlantInsideWithinTheStatedMargin) 
   EXPECT_GT(g.max_outside, -0.05);
   std::printf("[ info ] polytope corridor: largest excursion outside %.4f m (no motor lag: %.4f m)\n",
               f.max_outside, g.max_outside);
+}
+
+/// Largest tilt [rad] of the true plant (sampled at 200 Hz) while the MPC flies a 3 m
+/// sideways step from hover, and the final distance to the step's target.
+std::pair<double, double> flySidewaysStep(const MpcOptions& opt, const PlantParams& pp) {
+  Mpc<> mpc(opt);
+  Plant plant(pp);
+  const Vec3 start(0.0, 0.0, 2.0), target(3.0, 0.0, 2.0);
+  EXPECT_TRUE(plant.reset(QuadrotorModel<>::hoverState(start)));
+  EXPECT_TRUE(mpc.setReference(hoverReference(opt.horizon, target)));
+  double max_tilt = 0.0;
+  for (int s = 0; s < 100; ++s) {
+    const MpcSolution& sol = mpc.step(plant.state(), Vec3::Zero());
+    EXPECT_FALSE(sol.fallback) << sol.message;
+    for (int sub = 0; sub < 10; ++sub) {
+      EXPECT_TRUE(plant.step(sol.u0, Vec3::Zero(), opt.dt / 10));
+      const Eigen::Vector4d q = plant.state().segment<4>(StateIndex::kQ);
+      const double r33 = Quat(q(0), q(1), q(2), q(3)).normalized().toRotationMatrix()(2, 2);
+      max_tilt = std::max(max_tilt, std::acos(std::clamp(r33, -1.0, 1.0)));
+    }
+  }
+  return {max_tilt, (plant.state().segment<3>(StateIndex::kP) - target).norm()};
+}
+
+TEST(MpcClosedLoop, TiltAndTiltRateBoundsKeepAnAggressiveStepFromFlippingTheVehicle) {
+  // A 3 m step in the reference from hover: with the default weights the unbounded
+  // MPC turns the vehicle past 90 deg on the way. The bounds of the Pipeline's
+  // default (34 deg about each world axis, 3 rad/s roll and pitch rate) keep it near
+  // the bound: on a plant without motor lag (the model's) within 2 deg, on the
+  // default plant, whose 30 ms motor lag the model lacks, within 15 deg.
+  const double deg = kPi / 180.0;
+  PlantParams no_lag;
+  no_lag.motor_time_constant = 0.0;
+  MpcOptions bounded;
+  bounded.max_tilt = 0.6;
+  bounded.max_tilt_rate = 3.0;
+  const auto [free_tilt, free_miss] = flySidewaysStep(MpcOptions{}, PlantParams{});
+  const auto [lag_tilt, lag_miss] = flySidewaysStep(bounded, PlantParams{});
+  const auto [model_tilt, model_miss] = flySidewaysStep(bounded, no_lag);
+  std::printf("[ info ] 3 m step: largest tilt %.1f deg unbounded, %.1f deg bounded (%.1f deg without motor lag)\n",
+              free_tilt / deg, lag_tilt / deg, model_tilt / deg);
+  EXPECT_GT(free_tilt, 90.0 * deg);
+  EXPECT_LT(model_tilt, 0.6 + 2.0 * deg);
+  EXPECT_LT(lag_tilt, 0.6 + 15.0 * deg);
+  for (const double miss : {free_miss, lag_miss, model_miss}) EXPECT_LT(miss, 0.05);  // all get there
+}
+
+TEST(MpcOptions, InvalidTiltAndRateBoundsAreRefused) {
+  for (double t : {-0.1, 0.5 * kPi, 4.0, std::nan(""), double{INFINITY}}) {
+    MpcOptions o;
+    o.max_tilt = t;
+    EXPECT_EQ(o.validate().status(), Status::kInvalidArgument) << t;
+  }
+  for (double r : {-1.0, std::nan(""), double{INFINITY}}) {
+    MpcOptions o;
+    o.max_tilt_rate = r;
+    EXPECT_EQ(o.validate().status(), Status::kInvalidArgument) << r;
+  }
+  MpcOptions o;
+  o.attitude_l1_penalty = -1.0;
+  EXPECT_EQ(o.validate().status(), Status::kInvalidArgument);
 }
 
 TEST(MpcClosedLoop, AKnownResidualModelCutsTheTrackingErrorOfTheDragPlant) {

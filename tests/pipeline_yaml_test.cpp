@@ -148,6 +148,9 @@ void eachField(F&& f, O&... o) {
   KF(mpc.terminal_weights.body_rate);
   KF(mpc.input_weight);
   KF(mpc.max_speed);
+  KF(mpc.max_tilt);
+  KF(mpc.max_tilt_rate);
+  KF(mpc.attitude_l1_penalty);
   KF(mpc.max_polytope_faces);
   KF(mpc.soft_l1_penalty);
   KF(mpc.soft_l2_penalty);

@@ -26,6 +26,11 @@ Check MpcOptions::validate() const {
   if (!std::isfinite(input_weight) || input_weight <= 0.0)
     return bad("input_weight must be finite and > 0 (the QP needs a positive definite input Hessian)");
   if (std::isnan(max_speed)) return bad("max_speed must not be NaN");
+  if (!std::isfinite(max_tilt) || max_tilt < 0.0 || max_tilt >= 0.5 * kPi)
+    return bad("max_tilt must be in [0, pi/2) rad (0 disables the tilt bound)");
+  if (!std::isfinite(max_tilt_rate) || max_tilt_rate < 0.0)
+    return bad("max_tilt_rate must be finite and >= 0 rad/s (0 disables the rate bound)");
+  if (!std::isfinite(attitude_l1_penalty) || attitude_l1_penalty < 0.0) return bad("attitude_l1_penalty must be finite and >= 0");
   if (max_polytope_faces < 0 || max_polytope_faces > 1000) return bad("max_polytope_faces must be in [0, 1000]");
   if (!std::isfinite(soft_l1_penalty) || soft_l1_penalty < 0.0) return bad("soft_l1_penalty must be finite and >= 0");
   if (!std::isfinite(soft_l2_penalty) || soft_l2_penalty <= 0.0) return bad("soft_l2_penalty must be finite and > 0");

@@ -285,6 +285,9 @@ void describe(V& v, MpcOptions& p) {
   v("terminal_weights", p.terminal_weights);
   v("input_weight", p.input_weight);
   v("max_speed", p.max_speed);
+  v("max_tilt", p.max_tilt);
+  v("max_tilt_rate", p.max_tilt_rate);
+  v("attitude_l1_penalty", p.attitude_l1_penalty);
   v("max_polytope_faces", p.max_polytope_faces);
   v("soft_l1_penalty", p.soft_l1_penalty);
   v("soft_l2_penalty", p.soft_l2_penalty);

@@ -26,7 +26,7 @@ Mpc<Residual>::Mpc(const MpcOptions& options, const QuadrotorParams& params, Res
       residual_(std::move(residual)),
       N_(options.horizon),
       u_hover_(model_.hoverInput()),
-      qp_(options.horizon, options.max_polytope_faces + 1),
+      qp_(options.horizon, options.max_polytope_faces + 9),
       qp_sol_(qp_),
       qp_ws_(qp_),
       ipm_(options.qp),
@@ -196,15 +196,53 @@ void Mpc<Residual>::softRows(int k, const State& x, typename Qp::Stage* st) cons
     st->zl(i) = options_.soft_l1_penalty;
     st->Zl(i) = options_.soft_l2_penalty;
   }
+  if (options_.max_tilt > 0.0) {
+    // Four rows +-b_a - t (1 + b_z) <= s, a in {x, y}, t = tan(max_tilt / 2), with
+    // b = R e_z the body z axis in the world (see MpcOptions::max_tilt). Under a right
+    // perturbation db/dtheta = -R [e_z]x = [-R(:,1), R(:,0), 0]: every row has a
+    // non-zero gradient upright, where a norm of b_xy (or R_33) has none, so the
+    // linearisation at a level plan already bounds the step's tilt.
+    const double qw = x(StateIndex::kQ), qx = x(StateIndex::kQ + 1), qy = x(StateIndex::kQ + 2),
+                 qz = x(StateIndex::kQ + 3);
+    const Vec3 b(2.0 * (qx * qz + qw * qy), 2.0 * (qy * qz - qw * qx), 1.0 - 2.0 * (qx * qx + qy * qy));
+    Mat3 Jb;  // rows: db_x, db_y, db_z over dtheta
+    Jb << -2.0 * (qx * qy - qw * qz), 1.0 - 2.0 * (qy * qy + qz * qz), 0.0,  //
+        -(1.0 - 2.0 * (qx * qx + qz * qz)), 2.0 * (qx * qy + qw * qz), 0.0,   //
+        -2.0 * (qy * qz + qw * qx), 2.0 * (qx * qz - qw * qy), 0.0;
+    const double t = std::tan(0.5 * options_.max_tilt);
+    for (int a = 0; a < 2; ++a) {
+      for (const double sgn : {1.0, -1.0}) {
+        st->C.row(ng).setZero();
+        st->C.row(ng).template segment<3>(mpc::ErrorStateIndex::kTheta) = sgn * Jb.row(a) - t * Jb.row(2);
+        st->d(ng) = t * (1.0 + b.z()) - sgn * b(a);
+        st->zl(ng) = options_.attitude_l1_penalty;
+        st->Zl(ng) = options_.soft_l2_penalty;
+        ++ng;
+      }
+    }
+  }
+  if (options_.max_tilt_rate > 0.0) {
+    // Four rows +-w_a <= max_tilt_rate, a in {x, y} (body frame).
+    for (int a = 0; a < 2; ++a) {
+      for (const double sgn : {1.0, -1.0}) {
+        st->C.row(ng).setZero();
+        st->C(ng, mpc::ErrorStateIndex::kW + a) = sgn;
+        st->d(ng) = options_.max_tilt_rate - sgn * x(StateIndex::kW + a);
+        st->zl(ng) = options_.attitude_l1_penalty;
+        st->Zl(ng) = options_.soft_l2_penalty;
+        ++ng;
+      }
+    }
+  }
   st->ng = ng;
 }
 
 template <class Residual>
 double Mpc<Residual>::softPenalty(int k, const State& x, double* sum, double* max) const {
   double pen = 0.0;
-  auto add = [&](double g) {
+  auto add = [&](double g, double l1 = -1.0) {
     if (g <= 0.0) return;
-    pen += options_.soft_l1_penalty * g + 0.5 * options_.soft_l2_penalty * g * g;
+    pen += (l1 >= 0.0 ? l1 : options_.soft_l1_penalty) * g + 0.5 * options_.soft_l2_penalty * g * g;
     if (sum) *sum += g;
     if (max) *max = std::max(*max, g);
   };
@@ -212,6 +250,16 @@ double Mpc<Residual>::softPenalty(int k, const State& x, double* sum, double* ma
   for (int i = 0; i < poly_n_[k]; ++i) add(poly_A_[k].row(i).dot(p) - poly_b_[k](i));
   if (options_.max_speed > 0.0 && std::isfinite(options_.max_speed))
     add(x.template segment<3>(StateIndex::kV).norm() - options_.max_speed);
+  if (options_.max_tilt > 0.0) {
+    const double qw = x(StateIndex::kQ), qx = x(StateIndex::kQ + 1), qy = x(StateIndex::kQ + 2),
+                 qz = x(StateIndex::kQ + 3);
+    const double bx = 2.0 * (qx * qz + qw * qy), by = 2.0 * (qy * qz - qw * qx);
+    const double edge = std::tan(0.5 * options_.max_tilt) * (2.0 - 2.0 * (qx * qx + qy * qy));  // t (1 + b_z)
+    for (const double g : {bx - edge, -bx - edge, by - edge, -by - edge}) add(g, options_.attitude_l1_penalty);
+  }
+  if (options_.max_tilt_rate > 0.0)
+    for (int a = 0; a < 2; ++a)
+      add(std::abs(x(StateIndex::kW + a)) - options_.max_tilt_rate, options_.attitude_l1_penalty);
   return pen;
 }
 

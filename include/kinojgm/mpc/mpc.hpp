@@ -46,8 +46,9 @@ struct MpcSolution {
   double res_comp{0.0};  ///< Complementarity.
   double cost{0.0};      ///< NLP objective of the plan, soft-constraint penalties included.
   /// Soft-constraint violation of the plan: sum over stages and rows of
-  /// max(0, g_i(x_k)) (polytope rows in m, speed rows in m/s); zero when every
-  /// corridor and speed constraint holds.
+  /// max(0, g_i(x_k)) (polytope rows in m, speed rows in m/s, the tilt rows
+  /// dimensionless, see MpcOptions::max_tilt); zero when every corridor, speed and
+  /// tilt constraint holds.
   double slack_sum{0.0};
   double slack_max{0.0};  ///< Largest single violation.
   double preparation_time_s{0.0};  ///< Linearisation (preparation phase) [s].
@@ -69,7 +70,8 @@ struct MpcSolution {
 ///          + sum_{k>=1, i} (rho_1 s_ki + 1/2 rho_2 s_ki^2)
 ///     s.t. x_0 = x_hat,  x_{k+1} = f_RK(x_k, u_k, e_f) + B_d mu(x_k),
 ///          T_min <= u_k <= T_max,
-///          A_k p_k - b_k <= s_k,  |v_k| - v_max <= s_k,  s_k >= 0,
+///          A_k p_k - b_k <= s_k,  |v_k| - v_max <= s_k,
+///          +-b_a(q_k) - tan(tilt_max / 2) (1 + b_z(q_k)) <= s_k (a = x, y),  s_k >= 0,
 ///
 /// with the error r = [p - p_r, v - v_r, 2 sgn(w_e) vec(q_r^-1 (x) q), w - w_r] (a
 /// quaternion error vector, never a difference of quaternions) and the penalties

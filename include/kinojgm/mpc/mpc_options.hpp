@@ -47,8 +47,33 @@ struct MpcOptions {
 
   /// Speed bound |v| <= max_speed [m/s], soft; <= 0 or infinite disables it.
   double max_speed{0.0};
+  /// Tilt bound [rad]: with b = R e_z the body z axis in the world, the four rows
+  /// +-b_a - tan(max_tilt / 2) (1 + b_z) <= s (a = x, y), soft. Each says that the
+  /// tilt of b seen in the world xz (yz) plane, atan2(b_x, b_z), is within max_tilt
+  /// (half-angle form, valid up to a flip: the rows stay violated past 90 deg, unlike
+  /// a bound on |b_xy|); the tilt itself is at most max_tilt about a world axis and
+  /// 2 atan(sqrt(2) tan(max_tilt / 2)) on a diagonal (58.6 deg for 45 deg). Linear
+  /// rows in b rather than one cone because a cone's linearisation has no gradient at
+  /// a level attitude, so a real-time iteration from hover would not see the bound.
+  /// In [0, pi/2); 0 disables it. Without it, a stage constraint that the plan can
+  /// only keep by a violent manoeuvre (a corridor face it is about to cross, a large
+  /// step in the reference) is kept by tilting the vehicle past 80 deg with the
+  /// collective thrust far below hover, and it falls (docs/BENCHMARKS.md, "the
+  /// sinking"). acos(m g / (4 T_max)) is the largest tilt at which the rotors can
+  /// still hold altitude (73 deg for the default hummingbird).
+  double max_tilt{0.0};
+  /// Bound on the body roll and pitch rates, |w_x|, |w_y| <= max_tilt_rate [rad/s],
+  /// soft, four rows; 0 disables it (>= 0). The tilt bound alone does not hold on a
+  /// vehicle that already turns fast: at 10 rad/s the attitude moves 30 deg in one
+  /// interval, whatever the thrusts, so the plan overshoots the tilt bound at stage 1.
+  double max_tilt_rate{0.0};
+  /// Exact (L1) penalty on the slacks of the tilt and tilt-rate rows [cost per unit],
+  /// >= 0 (their quadratic penalty is soft_l2_penalty). Higher than soft_l1_penalty by
+  /// default: when a corridor face and the attitude bounds conflict, the vehicle
+  /// should rather leave the corridor by a few centimetres than fall.
+  double attitude_l1_penalty{1e4};
   /// Most faces a per-stage position polytope A p <= b may have (storage is sized
-  /// once for it), >= 0.
+  /// once for it, with the speed row and the four tilt and four rate rows), >= 0.
   int max_polytope_faces{24};
   /// Exact (L1) penalty on every soft-constraint slack [cost / unit of violation]. The
   /// soft problem has the hard problem's solution whenever that is feasible and this

@@ -91,7 +91,16 @@ struct PipelineOptions {
   }()};
   LocalPlannerOptions local{};
   CorridorOptions corridor{};
-  MpcOptions mpc{};
+  MpcOptions mpc{[] {
+    MpcOptions m;
+    // Attitude bounds for every preset: without them a corridor face the plan is
+    // about to cross is kept by flipping the vehicle past 80 deg, and it falls
+    // (docs/BENCHMARKS.md, "the sinking"). 0.6 rad = 34 deg (47 deg on a diagonal)
+    // leaves room above the 23 deg of a_max = 4.25 m/s^2.
+    m.max_tilt = 0.6;
+    m.max_tilt_rate = 3.0;
+    return m;
+  }()};
   ResidualModelOptions residual{[] {
     ResidualModelOptions r;
     r.hyper_samples = 150;
