@@ -99,6 +99,7 @@ void eachField(F&& f, O&... o) {
   KF(local.refresh_distance);
   KF(local.goal_failures);
   KF(local.goal_switch_ratio);
+  KF(local.goal_switch_whole_ratio);
   KF(local.goal_switch_margin);
   KF(local.guide.heuristic_weight);
   KF(local.guide.unknown_is_free);

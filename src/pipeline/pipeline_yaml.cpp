@@ -216,6 +216,7 @@ void describe(V& v, LocalPlannerOptions& p) {
   v("refresh_distance", p.refresh_distance);
   v("goal_failures", p.goal_failures);
   v("goal_switch_ratio", p.goal_switch_ratio);
+  v("goal_switch_whole_ratio", p.goal_switch_whole_ratio);
   v("goal_switch_margin", p.goal_switch_margin);
   v("guide", p.guide);
   v("h_step", p.h_step);

@@ -60,6 +60,7 @@ void LocalPlanner<Map, Searcher>::reset() {
   has_committed_ = false;
   committed_is_brake_ = false;
   has_local_goal_ = false;
+  has_whole_length_ = false;
   last_replan_ = -std::numeric_limits<double>::infinity();
   whole_failures_ = 0;
   committed_.reset(Vec3::Zero());
@@ -235,6 +236,7 @@ bool LocalPlanner<Map, Searcher>::chooseLocalGoal(const Vec3& a, const Vec3& goa
   }
   auto choose = [&](const Vec3& g) {
     plan->stats.goal_moved = !has_local_goal_ || (g - local_goal_).norm() > 1e-9;
+    if (plan->stats.goal_moved) has_whole_length_ = false;
     local_goal_ = g;
     has_local_goal_ = true;
     plan->local_goal = g;
@@ -288,13 +290,24 @@ bool LocalPlanner<Map, Searcher>::chooseLocalGoal(const Vec3& a, const Vec3& goa
     // same target) is longer than the fresh guide by more than goal_switch_ratio and
     // goal_switch_margin, so that the vehicle does not alternate between two ways
     // around an obstacle, yet gives up a G' that the growing map has made a detour.
-    double via = std::numeric_limits<double>::infinity();
+    // G' must also still be within the horizon along the way: the growing map can put
+    // a wall between A and a G' only metres away, so that the guide to it (or the whole
+    // route the searcher found to it) runs around the wall, far beyond the horizon and
+    // the map's window (seed 14: a G' 6 m away kept for 20 s with 17-24 m whole
+    // routes). The fresh G' then lies `horizon` metres along the way instead. The
+    // whole-route test has its own, wider ratio, as kinodynamic routes are longer
+    // than grid paths.
+    double via = std::numeric_limits<double>::infinity(), first = via;
     if (std::isfinite(fresh_length) && guide_.search(a, local_goal_, &guide_path_) == Status::kOk) {
-      const double first = guide_path_.length;
+      first = guide_path_.length;
       if (guide_.search(local_goal_, fresh_target, &guide_path_) == Status::kOk) via = first + guide_path_.length;
     }
+    const double whole_left = has_whole_length_ ? std::max(0.0, whole_length_ - (a - whole_start_).norm()) : 0.0;
+    const bool within_horizon =
+        first <= options_.horizon * (1.0 + options_.goal_switch_ratio) + options_.goal_switch_margin &&
+        whole_left <= options_.horizon * (1.0 + options_.goal_switch_whole_ratio) + options_.goal_switch_margin;
     if (!std::isfinite(fresh_length) ||
-        via <= fresh_length * (1.0 + options_.goal_switch_ratio) + options_.goal_switch_margin) {
+        (via <= fresh_length * (1.0 + options_.goal_switch_ratio) + options_.goal_switch_margin && within_horizon)) {
       plan->local_goal = local_goal_;
       return true;
     }
@@ -361,6 +374,9 @@ const LocalPlan& LocalPlanner<Map, Searcher>::replan(double t, const KinoState& 
     } else {
       whole_failures_ = 0;
       plan.whole = result_.route;
+      has_whole_length_ = true;
+      whole_length_ = plan.whole.length();
+      whole_start_ = a.p;
       const Route& whole = plan.whole;
       // Sample the whole route: where it first stops being safe, and its safe points.
       const double dt = options_.sample_spacing / std::max(whole.maxSpeed(), 0.1);

@@ -15,7 +15,10 @@
 ///    dither between two ways around an obstacle: a fresh guide proposes a new G' at
 ///    every replan, but the current G' is kept unless the guide's way through it
 ///    (A -> G' -> target) is longer than the fresh guide by more than
-///    goal_switch_ratio and goal_switch_margin; it is replaced at once when it becomes
+///    goal_switch_ratio and goal_switch_margin and G' is still within the horizon
+///    along the way (the guide to it, and what is left of the last whole route to it,
+///    not longer than horizon by more than those ratios, goal_switch_whole_ratio for
+///    the whole route, and the margin); it is replaced at once when it becomes
 ///    occupied, leaves the window margin, when A comes within refresh_distance of it,
 ///    or after `goal_failures` replans in a row found no whole route to it.
 /// 2. **Whole route** A -> G' at rest: the searcher with unknown space free (its
@@ -164,6 +167,11 @@ class LocalPlanner {
   Vec3 local_goal_{Vec3::Zero()};
   bool has_local_goal_{false};
   int whole_failures_{0};
+  /// The last whole route found towards local_goal_: its length and its start (for
+  /// the hysteresis of G', which also compares the way the searcher actually found).
+  bool has_whole_length_{false};
+  double whole_length_{0.0};
+  Vec3 whole_start_{Vec3::Zero()};
   double last_replan_{-std::numeric_limits<double>::infinity()};
   int emergency_brakes_{0};
   std::vector<double> scratch_;  ///< (time, arc length) of the whole route's safe samples.

@@ -35,6 +35,15 @@ struct LocalPlannerOptions {
   /// longer than the fresh guide by more than this ratio and this margin [m], both >= 0.
   double goal_switch_ratio{0.1};
   double goal_switch_margin{1.0};
+  /// The current G' is also given up when it is no longer within the horizon along
+  /// the way: when the guide to it is longer than horizon by more than
+  /// goal_switch_ratio and goal_switch_margin, or what is left of the last whole route
+  /// found to it is longer than horizon by more than this ratio and the margin, >= 0
+  /// (wider, as kinodynamic routes are longer than grid paths). A wall the growing map
+  /// puts between the vehicle and a G' metres away otherwise keeps the searcher on
+  /// whole routes far beyond the map's window (seed 14: 17-24 m routes to a G' 6 m
+  /// away, for 20 s, until the time limit).
+  double goal_switch_whole_ratio{0.5};
   /// The geometric guide (GridAstar over the map, unknown space free); its
   /// unknown_is_free is forced to true.
   GridAstarParams guide{2.0, true, 300000, 0.0};
@@ -109,8 +118,8 @@ struct LocalPlannerOptions {
     if (!nonneg(window_margin)) return bad("window_margin must be >= 0");
     if (!nonneg(refresh_distance)) return bad("refresh_distance must be >= 0");
     if (goal_failures < 1) return bad("goal_failures must be >= 1");
-    if (!nonneg(goal_switch_ratio) || !nonneg(goal_switch_margin))
-      return bad("goal_switch_ratio and goal_switch_margin must be >= 0");
+    if (!nonneg(goal_switch_ratio) || !nonneg(goal_switch_margin) || !nonneg(goal_switch_whole_ratio))
+      return bad("goal_switch_ratio, goal_switch_whole_ratio and goal_switch_margin must be >= 0");
     if (const Check g = guide.validate(); !g) return bad(g.message().c_str());
     if (!pos(h_step)) return bad("h_step must be > 0");
     if (max_h_candidates < 1) return bad("max_h_candidates must be >= 1");
