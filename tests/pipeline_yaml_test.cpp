@@ -71,6 +71,7 @@ void eachField(F&& f, O&... o) {
   KF(search.kino_rs.tie_breaker);
   KF(search.kino_rs.shot_distance);
   KF(search.kino_rs.limit_norm);
+  KF(search.kino_rs.primitive_samples);
   KF(search.kino_rs.disturbance_aware);
   KF(search.kino_jss.tau);
   KF(search.kino_jss.w_time);

@@ -317,6 +317,70 @@ TEST(KinoRs, InputGridIsFastPlannersFiveLevelsPerAxis) {
   EXPECT_EQ(literal.inputs()[1], Vec3(-2, -2, -1));
 }
 
+/// KinoRsParams::primitive_samples on an obstacle-free map: no collision check can
+/// reject a primitive whose end is in the window, so Fast-Planner's 5 samples and the
+/// dense check give the identical search and route; only the map queries differ.
+TEST(KinoRs, PrimitiveSamplesChangeOnlyTheCollisionWorkInFreeSpace) {
+  FreeSpace fs;
+  SearchParams sp;
+  sp.time_budget = 0.0;  // bounded by work (max_nodes), never by the clock
+  const SearchResult dense = KinoRs<TestMap>(*fs.map, sp).search(atRest(fs.start), fs.goal);
+  sp.kino_rs.primitive_samples = 5;
+  const SearchResult five = KinoRs<TestMap>(*fs.map, sp).search(atRest(fs.start), fs.goal);
+  ASSERT_EQ(dense.status, Status::kOk) << dense.message;
+  ASSERT_EQ(five.status, Status::kOk) << five.message;
+  EXPECT_EQ(five.stats.expanded, dense.stats.expanded);
+  EXPECT_EQ(five.stats.opened, dense.stats.opened);
+  ASSERT_EQ(five.route.size(), dense.route.size());
+  EXPECT_EQ(five.route.controlCost(), dense.route.controlCost());
+  EXPECT_LT(five.stats.collision_checks, dense.stats.collision_checks);
+}
+
+/// A wall one voxel thick (0.1 m, no inflation) closing the whole window between start
+/// and goal. The dense check (half a voxel apart) never steps over it, so no route
+/// exists; Fast-Planner's 5 samples per 0.6 s primitive are up to 0.36 m apart, so its
+/// search jumps the wall and returns kOk with a route through an occupied voxel: the
+/// reason the dense check stays the default.
+TEST(KinoRs, FiveSamplesPerPrimitiveStepOverAThinWallTheDenseCheckCatches) {
+  const Aabb window{Vec3(-4, -3, 0), Vec3(4, 3, 3)};
+  const ObstacleWorld empty(window);
+  testing::WorldGridMap map(empty, window, kResolution, 0.0);
+  for (double y = -2.95; y < 3.0; y += kResolution)
+    for (double z = 0.05; z < 3.0; z += kResolution) map.setOccupied(Vec3(0.05, y, z));
+  const Vec3 start(-2, 0, 1.5), goal(2, 0, 1.5);
+  SearchParams sp;
+  sp.time_budget = 0.0;  // bounded by work only
+  sp.max_expansions = 2000;
+  const SearchResult dense = KinoRs<testing::WorldGridMap>(map, sp).search(atRest(start), goal);
+  EXPECT_NE(dense.status, Status::kOk) << dense.message;
+  sp.kino_rs.primitive_samples = 5;
+  const SearchResult five = KinoRs<testing::WorldGridMap>(map, sp).search(atRest(start), goal);
+  ASSERT_EQ(five.status, Status::kOk) << five.message;
+  EXPECT_LT((five.route.endPosition() - goal).norm(), 1e-6);
+  // The route crosses the wall: some point of it, sampled 1 mm apart, is occupied.
+  bool hits = false;
+  for (double t = 0.0; t <= five.route.duration() && !hits; t += 1e-3) hits = !map.isFree(five.route.sample(t).p, true);
+  EXPECT_TRUE(hits);
+}
+
+TEST(KinoRs, RejectsAPrimitiveSampleCountOutsideItsRange) {
+  for (const int n : {-1, 1001}) {
+    SearchParams sp;
+    sp.kino_rs.primitive_samples = n;
+    const Check c = sp.validate();
+    ASSERT_FALSE(c) << n;
+    EXPECT_EQ(c.status(), Status::kInvalidArgument);
+    EXPECT_NE(c.message().find("primitive_samples"), std::string::npos) << c.message();
+    FreeSpace fs;
+    EXPECT_THROW(KinoRs<TestMap>(*fs.map, sp), std::invalid_argument);
+  }
+  for (const int n : {0, 1, 5, 1000}) {
+    SearchParams sp;
+    sp.kino_rs.primitive_samples = n;
+    EXPECT_TRUE(sp.validate()) << n;
+  }
+}
+
 // ---------------------------------------------------------------------------------
 // Random forests
 

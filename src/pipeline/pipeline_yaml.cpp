@@ -152,6 +152,7 @@ void describe(V& v, KinoRsParams& p) {
   v("tie_breaker", p.tie_breaker);
   v("shot_distance", p.shot_distance);
   v("limit_norm", p.limit_norm);
+  v("primitive_samples", p.primitive_samples);
   v("disturbance_aware", p.disturbance_aware);
 }
 

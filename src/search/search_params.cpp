@@ -26,6 +26,8 @@ Check KinoRsParams::validate() const {
   if (!nonNegative(shot_distance)) return bad(who, "shot_distance must be finite and >= 0");
   if (limit_norm != LimitNorm::kEuclidean && limit_norm != LimitNorm::kPerAxis)
     return bad(who, "limit_norm is not a LimitNorm");
+  if (primitive_samples < 0 || primitive_samples > 1000)
+    return bad(who, "primitive_samples must be in [0, 1000] (0: dense, half a voxel apart)");
   return ok();
 }
 

@@ -54,6 +54,7 @@ Status KinoRs<Map>::search(const KinoState& start, const KinoState& goal, const 
   const bool unknown_free = params_.unknown_is_free;
   const double inv_res = 1.0 / params_.resolution;
   const double step = 0.5 * map.resolution();
+  const int fixed_samples = rp.primitive_samples;  // 0: dense, `step` apart
   const double v_max = params_.v_max;
   const std::size_t max_exp = params_.max_expansions;
   const double heu_w = rp.lambda_heu * (1.0 + rp.tie_breaker);
@@ -162,10 +163,13 @@ Status KinoRs<Map>::search(const KinoState& start, const KinoState& goal, const 
         // Collision before the heuristic, as Fast-Planner does: most children collide in
         // a forest, and the OBVP root costs about as much as a short collision check.
         // Both are pure, so the order changes only the work, never the route.
-        const double speed_bound = std::max(speed0, pv.norm());
-        if (!detail::segmentFree(map, cp, cv, u, Vec3::Zero(), tau, speed_bound, step, unknown_free,
-                                 &st.collision_checks))
-          continue;
+        const bool free =
+            fixed_samples > 0
+                ? detail::segmentSamplesFree(map, cp, cv, u, Vec3::Zero(), tau, fixed_samples, unknown_free,
+                                             &st.collision_checks)
+                : detail::segmentFree(map, cp, cv, u, Vec3::Zero(), tau, std::max(speed0, pv.norm()), step,
+                                      unknown_free, &st.collision_checks);
+        if (!free) continue;
         const double h = heuristic(pp, pv);
         const double f = g + heu_w * h;
         auto assign = [&](std::uint32_t id) {

@@ -58,7 +58,10 @@ namespace kinojgm {
 ///    the shot fails; a Route's kOk promises to end at the goal, so we keep searching
 ///    instead (the node is expanded and the shot is tried again from later nodes).
 /// 4. Collision checks sample each primitive at most half a map voxel apart instead of
-///    check_num = 5 samples per primitive, so that no voxel is stepped over.
+///    check_num = 5 samples per primitive, so that no voxel is stepped over (5 samples
+///    of a 0.6 s primitive at 3 m/s are 0.36 m apart, and its routes can collide).
+///    KinoRsParams::primitive_samples = 5 gives Fast-Planner's sampling, for the
+///    Table I baseline; the analytic shot is checked densely in either mode.
 /// 5. Fast-Planner changes f of nodes already in its std::priority_queue (which breaks
 ///    the heap order); we push a new entry and skip stale ones (lazy decrease-key).
 /// 6. Limits in the Euclidean norm by default (LimitNorm); kPerAxis is Fast-Planner's.
@@ -77,7 +80,7 @@ namespace kinojgm {
 /// |a - e_f| <= a_max, the limit LocalPlanner::checkSafe() holds committed routes to.
 ///
 /// Cost: one expansion propagates 125 primitives (500 at the first), each checked at
-/// about |v| tau / (resolution_map / 2) map samples. No allocation per search after the
+/// about |v| tau / (resolution_map / 2) map samples (or KinoRsParams::primitive_samples). No allocation per search after the
 /// first (the node pool, voxel table and heap are sized at construction, the result's
 /// route keeps its storage). Not thread-safe: use one KinoRs per thread.
 template <class Map>

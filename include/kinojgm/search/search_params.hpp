@@ -56,6 +56,15 @@ struct KinoRsParams {
   double shot_distance{1.0};
   /// Norm of the limits, see LimitNorm.
   LimitNorm limit_norm{LimitNorm::kEuclidean};
+  /// Collision samples of every motion primitive (not of the analytic shot, which is
+  /// always checked densely). 0, the default: as many as keep consecutive samples at
+  /// most half a map voxel apart, so no voxel is stepped over; this is what keeps the
+  /// routes collision-free against the inflated map (kino_rs.hpp, deviation 4).
+  /// N >= 1: N samples at t = k tau / N, k = 1..N, Fast-Planner's check_num (5 in
+  /// kinodynamic_astar.cpp). Cheaper per child, but a 0.6 s primitive at 3 m/s then has
+  /// samples 0.36 m apart, so it can step over a thin obstacle (or the corner of an
+  /// inflated one) and the route may collide. In [0, 1000].
+  int primitive_samples{0};
   /// Whether the search accounts for the disturbance e_f given to search(), as the
   /// external-force-aware kinodynamic search of Wu et al. 2021 ("External forces
   /// resilient safe motion planning for quadrotor", RA-L; the paper's Table II
@@ -69,7 +78,7 @@ struct KinoRsParams {
 
   /// kInvalidArgument for non-finite or non-positive durations, init_durations < 1,
   /// accel_levels even or < 3, w_time < 0, lambda_heu < 0, tie_breaker < 0,
-  /// shot_distance < 0.
+  /// shot_distance < 0, primitive_samples outside [0, 1000].
   Check validate() const;
 };
 

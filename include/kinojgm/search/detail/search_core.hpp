@@ -181,14 +181,11 @@ inline std::vector<double> initDurations(const KinoRsParams& rp) {
   return d;
 }
 
-/// Samples the polynomial segment (p0, v0, a0, jerk) over (0, T] at most `step` apart
-/// in arc length (speed_bound bounds |v| on the segment) and asks the map at every
-/// sample. True when all are free. Counts the queries into *queries.
+/// Asks the map at the n samples t = k T / n, k = 1..n, of the polynomial segment
+/// (p0, v0, a0, jerk). True when all are free. Counts the queries into *queries.
 template <class Map>
-bool segmentFree(const Map& map, const Vec3& p0, const Vec3& v0, const Vec3& a0, const Vec3& jerk, double T,
-                 double speed_bound, double step, bool unknown_is_free, std::size_t* queries) {
-  const double n_real = std::ceil(speed_bound * T / step);
-  const int n = std::max(1, static_cast<int>(std::min(n_real, 1e6)));
+bool segmentSamplesFree(const Map& map, const Vec3& p0, const Vec3& v0, const Vec3& a0, const Vec3& jerk,
+                        double T, int n, bool unknown_is_free, std::size_t* queries) {
   const double dt = T / n;
   const Vec3 half_a = 0.5 * a0;
   const Vec3 sixth_j = jerk / 6.0;
@@ -199,6 +196,17 @@ bool segmentFree(const Map& map, const Vec3& p0, const Vec3& v0, const Vec3& a0,
     if (!map.isFree(p, unknown_is_free)) return false;
   }
   return true;
+}
+
+/// Samples the polynomial segment (p0, v0, a0, jerk) over (0, T] at most `step` apart
+/// in arc length (speed_bound bounds |v| on the segment) and asks the map at every
+/// sample. True when all are free. Counts the queries into *queries.
+template <class Map>
+bool segmentFree(const Map& map, const Vec3& p0, const Vec3& v0, const Vec3& a0, const Vec3& jerk, double T,
+                 double speed_bound, double step, bool unknown_is_free, std::size_t* queries) {
+  const double n_real = std::ceil(speed_bound * T / step);
+  const int n = std::max(1, static_cast<int>(std::min(n_real, 1e6)));
+  return segmentSamplesFree(map, p0, v0, a0, jerk, T, n, unknown_is_free, queries);
 }
 
 /// The straight segment p0 -> p1 sampled at most `step` apart (excluding p0).
