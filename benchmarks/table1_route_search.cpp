@@ -406,7 +406,8 @@ int main(int argc, char** argv) {
       const Planner& pl = planners[c % np];
       cell["obstacles"] = opt.densities[c / np];
       cell["planner"] = pl.name;
-      cell["limit_norm"] = pl.jss ? "euclidean" : pl.sp.kino_rs.limit_norm == LimitNorm::kPerAxis ? "per_axis" : "euclidean";
+      const bool per_axis = !pl.jss && pl.sp.kino_rs.limit_norm == LimitNorm::kPerAxis;
+      cell["limit_norm"] = per_axis ? "per_axis" : "euclidean";
       if (!pl.jss) cell["primitive_samples"] = pl.sp.kino_rs.primitive_samples;
       cell["queries"] = cells[c].queries;
       cell["solvable"] = cells[c].solvable;

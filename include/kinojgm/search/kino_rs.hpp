@@ -80,9 +80,9 @@ namespace kinojgm {
 /// |a - e_f| <= a_max, the limit LocalPlanner::checkSafe() holds committed routes to.
 ///
 /// Cost: one expansion propagates 125 primitives (500 at the first), each checked at
-/// about |v| tau / (resolution_map / 2) map samples (or KinoRsParams::primitive_samples). No allocation per search after the
-/// first (the node pool, voxel table and heap are sized at construction, the result's
-/// route keeps its storage). Not thread-safe: use one KinoRs per thread.
+/// about |v| tau / (resolution_map / 2) map samples (or KinoRsParams::primitive_samples).
+/// No allocation per search after the first (the node pool, voxel table and heap are
+/// sized at construction, the result's route keeps its storage). Not thread-safe: use one KinoRs per thread.
 template <class Map>
 class KinoRs {
   static_assert(IsSearchMap<Map>::value,
