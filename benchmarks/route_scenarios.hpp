@@ -89,9 +89,13 @@ inline void loadMap(const ObstacleWorld& world, RouteMap* map) { map->loadWorld(
 
 /// DESIGN.md's search success: kOk, starts at the start, ends within 0.5 m of the goal,
 /// and at every 10 ms sample no collision with the ground truth (FCL, vehicle radius),
-/// |v| <= v_max and |a - e_f| <= a_max (relative rounding tolerance 1e-6).
+/// |v| <= v_max and |a - e_f| <= a_max (relative rounding tolerance 1e-6). With
+/// LimitNorm::kPerAxis the limits hold per axis instead (|v_i| <= v_max, |(a - e_f)_i|
+/// <= a_max): the limits Fast-Planner's search keeps.
 inline bool searchSucceeded(const SearchResult& r, const ObstacleWorld& world, const Query& q, const Vec3& e_f,
-                            const SearchParams& sp) {
+                            const SearchParams& sp, LimitNorm norm = LimitNorm::kEuclidean) {
+  const bool per_axis = norm == LimitNorm::kPerAxis;
+  auto size = [per_axis](const Vec3& x) { return per_axis ? x.cwiseAbs().maxCoeff() : x.norm(); };
   if (r.status != Status::kOk) return false;
   const Route& route = r.route;
   if ((route.startPosition() - q.start).norm() > 1e-9 || (route.endPosition() - q.goal).norm() > 0.5) return false;
@@ -99,8 +103,8 @@ inline bool searchSucceeded(const SearchResult& r, const ObstacleWorld& world, c
     const double tt = std::min(t, route.duration());
     const RouteSample s = route.sample(tt);
     if (world.collides(s.p, kVehicleRadius)) return false;
-    if (s.v.norm() > sp.v_max * (1.0 + 1e-6)) return false;
-    if ((s.a - e_f).norm() > sp.a_max * (1.0 + 1e-6)) return false;
+    if (size(s.v) > sp.v_max * (1.0 + 1e-6)) return false;
+    if (size(s.a - e_f) > sp.a_max * (1.0 + 1e-6)) return false;
     if (tt >= route.duration()) break;
   }
   return true;

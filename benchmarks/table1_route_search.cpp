@@ -153,24 +153,6 @@ struct Planner {
   SearchParams sp;
 };
 
-/// DESIGN.md's success test with per-axis limits (|v_i| <= v_max, |a_i| <= a_max at
-/// every 10 ms sample): the limits kino_rs_fp searches with.
-bool succeededPerAxis(const SearchResult& r, const ObstacleWorld& world, const bench::Query& q,
-                      const SearchParams& sp) {
-  if (r.status != Status::kOk) return false;
-  const Route& route = r.route;
-  if ((route.startPosition() - q.start).norm() > 1e-9 || (route.endPosition() - q.goal).norm() > 0.5) return false;
-  for (double t = 0.0;; t += 0.01) {
-    const double tt = std::min(t, route.duration());
-    const RouteSample s = route.sample(tt);
-    if (world.collides(s.p, bench::kVehicleRadius)) return false;
-    if (s.v.cwiseAbs().maxCoeff() > sp.v_max * (1.0 + 1e-6)) return false;
-    if (s.a.cwiseAbs().maxCoeff() > sp.a_max * (1.0 + 1e-6)) return false;
-    if (tt >= route.duration()) break;
-  }
-  return true;
-}
-
 /// The paper's published figures (i7-8550U), as far as the issue quotes them.
 struct PaperRow {
   int obstacles;
@@ -263,7 +245,7 @@ int main(int argc, char** argv) {
           run.status = r.status;
           run.success = bench::searchSucceeded(r, world, q, Vec3::Zero(), pl.sp);
           run.own_success = pl.sp.kino_rs.limit_norm == LimitNorm::kPerAxis && !pl.jss
-                                ? succeededPerAxis(r, world, q, pl.sp)
+                                ? bench::searchSucceeded(r, world, q, Vec3::Zero(), pl.sp, LimitNorm::kPerAxis)
                                 : run.success;
           run.time_ms = 1e3 * r.stats.time_s;
           run.expanded = r.stats.expanded;

@@ -52,13 +52,20 @@ double routeClearance(const ObstacleWorld& world, const Route& r) {
   return c;
 }
 
+/// A 60 x 60 m world, empty unless a test adds to it, known to the map around the origin.
+struct KnownWorld {
+  ObstacleWorld world{Aabb{Vec3(-30, -30, -1), Vec3(30, 30, 5)}};
+  VoxelMap map{mapParams()};
+  Band band{map, 1.0, 2.4};
+  KnownWorld() {
+    EXPECT_TRUE(map.recenter(Vec3(0, 0, 1.5)));
+    map.loadWorld(world);
+  }
+};
+
 TEST(LocalPlanner, InAKnownEmptyWorldCommitsTheWholeRouteToTheLocalGoalAtRest) {
-  ObstacleWorld world(Aabb{Vec3(-30, -30, -1), Vec3(30, 30, 5)});
-  VoxelMap map(mapParams());
-  ASSERT_TRUE(map.recenter(Vec3(0, 0, 1.5)));
-  map.loadWorld(world);
-  const Band band(map, 1.0, 2.4);
-  LocalPlanner<Band> planner(band, searchParams());
+  KnownWorld k;
+  LocalPlanner<Band> planner(k.band, searchParams());
   const Vec3 goal(25, 0, 1.5);
   const LocalPlan& plan = planner.replan(0.0, KinoState{Vec3(0, 0, 1.5), Vec3::Zero()}, goal, Vec3::Zero());
   ASSERT_EQ(plan.status, Status::kOk) << plan.message;
@@ -144,24 +151,20 @@ TEST(LocalPlanner, ALocalGoalThatAWallPutsFarBeyondTheHorizonAlongTheWayIsReplac
   // of the fresh guide's: only the horizon rule replaces G', with one about `horizon`
   // metres along the new way (past the wall's end), instead of flying whole routes
   // far beyond the map's window to a G' metres away.
-  ObstacleWorld world(Aabb{Vec3(-30, -30, -1), Vec3(30, 30, 5)});
-  VoxelMap map(mapParams());
-  ASSERT_TRUE(map.recenter(Vec3(0, 0, 1.5)));
-  map.loadWorld(world);
-  const Band band(map, 1.0, 2.4);
-  LocalPlanner<Band> planner(band, searchParams());
+  KnownWorld k;
+  LocalPlanner<Band> planner(k.band, searchParams());
   const Vec3 goal(25, 0, 1.5);
   const KinoState at{Vec3(0, 0, 1.5), Vec3::Zero()};
   const LocalPlan first = planner.replan(0.0, at, goal, Vec3::Zero());
   ASSERT_EQ(first.status, Status::kOk) << first.message;
   ASSERT_NEAR((first.local_goal - Vec3(8.5, 0, 1.5)).norm(), 0.0, 0.3);
-  ASSERT_TRUE(world.addBox(Box{Vec3(3.8, -30.0, -1.0), Vec3(4.2, 5.0, 5.0)}));
-  map.loadWorld(world);
+  ASSERT_TRUE(k.world.addBox(Box{Vec3(3.8, -30.0, -1.0), Vec3(4.2, 5.0, 5.0)}));
+  k.map.loadWorld(k.world);
   const LocalPlan& moved = planner.replan(0.25, at, goal, Vec3::Zero());
   EXPECT_TRUE(moved.stats.goal_moved);
   EXPECT_GT(moved.local_goal.y(), 4.0) << "the new G' lies along the way round the wall's end";
   EXPECT_LT((moved.local_goal - at.p).norm(), 8.5 + 0.1);
-  EXPECT_TRUE(band.isFree(moved.local_goal, true));
+  EXPECT_TRUE(k.band.isFree(moved.local_goal, true));
 }
 
 TEST(LocalPlanner, BadInputIsRejectedAndKeepsTheCommittedRoute) {

@@ -77,6 +77,12 @@ inline QuatCoeffs quatMul(const QuatCoeffs& a, const QuatCoeffs& b) {
 /// Conjugate (the inverse of a unit quaternion).
 inline QuatCoeffs quatConj(const QuatCoeffs& q) { return QuatCoeffs(q(0), -q(1), -q(2), -q(3)); }
 
+/// b = R(q) e_z, the body z axis in the world, of a unit (w, x, y, z) quaternion.
+inline Vec3 bodyZAxis(const QuatCoeffs& q) {
+  return Vec3(2.0 * (q(1) * q(3) + q(0) * q(2)), 2.0 * (q(2) * q(3) - q(0) * q(1)),
+              1.0 - 2.0 * (q(1) * q(1) + q(2) * q(2)));
+}
+
 /// Xi(q), 4 x 3: q (x) [0; w] = Xi(q) w (the model's attitude kinematics matrix).
 inline Eigen::Matrix<double, 4, 3> quatXi(const QuatCoeffs& q) {
   Eigen::Matrix<double, 4, 3> xi;

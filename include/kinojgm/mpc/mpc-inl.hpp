@@ -204,7 +204,7 @@ void Mpc<Residual>::softRows(int k, const State& x, typename Qp::Stage* st) cons
     // linearisation at a level plan already bounds the step's tilt.
     const double qw = x(StateIndex::kQ), qx = x(StateIndex::kQ + 1), qy = x(StateIndex::kQ + 2),
                  qz = x(StateIndex::kQ + 3);
-    const Vec3 b(2.0 * (qx * qz + qw * qy), 2.0 * (qy * qz - qw * qx), 1.0 - 2.0 * (qx * qx + qy * qy));
+    const Vec3 b = mpc::bodyZAxis(x.template segment<4>(StateIndex::kQ));
     Mat3 Jb;  // rows: db_x, db_y, db_z over dtheta
     Jb << -2.0 * (qx * qy - qw * qz), 1.0 - 2.0 * (qy * qy + qz * qz), 0.0,  //
         -(1.0 - 2.0 * (qx * qx + qz * qz)), 2.0 * (qx * qy + qw * qz), 0.0,   //
@@ -251,11 +251,10 @@ double Mpc<Residual>::softPenalty(int k, const State& x, double* sum, double* ma
   if (options_.max_speed > 0.0 && std::isfinite(options_.max_speed))
     add(x.template segment<3>(StateIndex::kV).norm() - options_.max_speed);
   if (options_.max_tilt > 0.0) {
-    const double qw = x(StateIndex::kQ), qx = x(StateIndex::kQ + 1), qy = x(StateIndex::kQ + 2),
-                 qz = x(StateIndex::kQ + 3);
-    const double bx = 2.0 * (qx * qz + qw * qy), by = 2.0 * (qy * qz - qw * qx);
-    const double edge = std::tan(0.5 * options_.max_tilt) * (2.0 - 2.0 * (qx * qx + qy * qy));  // t (1 + b_z)
-    for (const double g : {bx - edge, -bx - edge, by - edge, -by - edge}) add(g, options_.attitude_l1_penalty);
+    const Vec3 b = mpc::bodyZAxis(x.template segment<4>(StateIndex::kQ));
+    const double edge = std::tan(0.5 * options_.max_tilt) * (1.0 + b.z());
+    for (const double g : {b.x() - edge, -b.x() - edge, b.y() - edge, -b.y() - edge})
+      add(g, options_.attitude_l1_penalty);
   }
   if (options_.max_tilt_rate > 0.0)
     for (int a = 0; a < 2; ++a)
