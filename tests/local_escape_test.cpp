@@ -5,6 +5,7 @@
 
 #include <cmath>
 #include <limits>
+#include <random>
 
 #include "kinojgm/local/altitude_band.hpp"
 #include "kinojgm/local/escape.hpp"
@@ -145,15 +146,56 @@ TEST(UnknownClearance, FlagsPointsNearUnknownVoxelsAndOnlyThose) {
   ASSERT_TRUE(s.map.setState(s.map.toIndex(p + Vec3(0.25, 0, 0)), CellState::kUnknown));
   EXPECT_FALSE(uc.isClear(s.map, p, 0.3));
   EXPECT_TRUE(uc.isClear(s.map, p, 0.1)) << "a smaller radius does not reach it";
-  // Brute force: the stencil holds exactly the voxels whose cube gap is within 0.3 m.
+  // Brute force: the stencil holds exactly the voxels whose cube gap is within 0.3 m
+  // plus one voxel (isClearAround() reaches half a voxel past the radius).
   std::size_t expected = 0;
-  for (int z = -4; z <= 4; ++z)
-    for (int y = -4; y <= 4; ++y)
-      for (int x = -4; x <= 4; ++x) {
+  for (int z = -5; z <= 5; ++z)
+    for (int y = -5; y <= 5; ++y)
+      for (int x = -5; x <= 5; ++x) {
         const Vec3 gap(std::max(std::abs(x) - 1, 0), std::max(std::abs(y) - 1, 0), std::max(std::abs(z) - 1, 0));
-        if (gap.norm() * 0.1 <= 0.3 + 1e-12) ++expected;
+        if (gap.norm() * 0.1 <= 0.4 + 1e-12) ++expected;
       }
   EXPECT_EQ(uc.stencilSize(), expected);
+}
+
+TEST(UnknownClearance, ClearAroundAgreesWithABruteForceOverVoxelCentres) {
+  // isClearAround() against the definition, evaluated over every voxel of a box: no
+  // unknown voxel centre within the radius of p unless within the exempt radius of e.
+  Trunk s;
+  const double res = s.map.resolution();
+  const UnknownClearance uc(0.3, res);
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> u(-0.5, 0.5);
+  const Vec3 base(2.0, 2.0, 2.0);
+  std::vector<Vec3i> unknown;
+  for (int k = 0; k < 6; ++k) {
+    const Vec3i idx = s.map.toIndex(base + Vec3(u(rng), u(rng), u(rng)));
+    ASSERT_TRUE(s.map.setState(idx, CellState::kUnknown));
+    unknown.push_back(idx);
+  }
+  int refused = 0, exempted = 0;
+  for (int trial = 0; trial < 400; ++trial) {
+    const Vec3 p = base + Vec3(u(rng), u(rng), u(rng));
+    const Vec3 e = p + 0.4 * Vec3(u(rng), u(rng), u(rng));
+    const double r = 0.05 + 0.3 * (u(rng) + 0.5), er = 0.4 * (u(rng) + 0.5);
+    bool clear = true, any_exempt = false;
+    for (const Vec3i& idx : unknown) {
+      const Vec3 q = s.map.toCenter(idx);
+      if ((q - p).norm() > r) continue;
+      if ((q - e).norm() <= er) {
+        any_exempt = true;
+        continue;
+      }
+      clear = false;
+    }
+    refused += !clear;
+    exempted += clear && any_exempt;
+    EXPECT_EQ(uc.isClearAround(s.map, p, r, e, er), clear) << "trial " << trial;
+  }
+  EXPECT_GT(refused, 20);
+  EXPECT_GT(exempted, 5);
+  // A point at the exempt centre is clear for any radius up to the exempt radius.
+  EXPECT_TRUE(uc.isClearAround(s.map, s.map.toCenter(unknown[0]), 0.3, s.map.toCenter(unknown[0]), 0.3));
 }
 
 TEST(UnknownClearance, RampsTheRadiusDownNearTheVehicleAndChecksRoutes) {

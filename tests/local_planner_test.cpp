@@ -96,29 +96,78 @@ struct PartlySeen {
   }
 };
 
+TEST(LocalPlanner, ACommittedRouteMayNotComeToRestNextToUnknownSpaceHoweverNearTheVehicle) {
+  // Table II seed 33's brake, reduced: at 1 m/s the vehicle brakes at 2 m/s^2 to rest
+  // 0.25 m ahead, well inside unknown_blind, where the clearance check along the route
+  // is ramped to nothing. An unknown voxel 0.2 m beyond the rest point (a trunk face
+  // not yet seen) must refuse the route; one beside the vehicle's own position must not.
+  KnownWorld k;
+  LocalPlanner<Band> planner(k.band, searchParams());
+  const Vec3 vehicle(0.05, 0.05, 1.55);  // a voxel centre
+  Route brake;
+  brake.reset(vehicle, Vec3(1, 0, 0));
+  RouteSegment s;
+  s.a0 = Vec3(-2, 0, 0);
+  s.a_cmd0 = s.a0;
+  s.duration = 0.5;
+  brake.append(s);
+  RouteSegment hold;
+  hold.duration = 0.5;
+  brake.append(hold);
+  ASSERT_NEAR((brake.endPosition() - Vec3(0.30, 0.05, 1.55)).norm(), 0.0, 1e-9);
+  ASSERT_TRUE(planner.checkSafe(brake, vehicle)) << planner.checkSafe(brake, vehicle).message();
+
+  const Vec3i ahead = k.map.toIndex(Vec3(0.50, 0.05, 1.55));
+  ASSERT_TRUE(k.map.setState(ahead, CellState::kUnknown));
+  const Check refused = planner.checkSafe(brake, vehicle);
+  EXPECT_FALSE(refused);
+  EXPECT_NE(refused.message().find("rest"), std::string::npos) << refused.message();
+  LocalPlannerOptions off;
+  off.unknown_rest_clearance = 0.0;
+  EXPECT_TRUE(LocalPlanner<Band>(k.band, searchParams(), off).checkSafe(brake, vehicle))
+      << "without the rest rule the ramped check passes it: the rule is what refuses it";
+
+  // Beside the vehicle (0.22 m from it, 0.22 m from the rest point): exempt.
+  ASSERT_TRUE(k.map.setState(ahead, CellState::kFree));
+  ASSERT_TRUE(k.map.setState(k.map.toIndex(Vec3(0.15, 0.25, 1.55)), CellState::kUnknown));
+  EXPECT_TRUE(planner.checkSafe(brake, vehicle)) << planner.checkSafe(brake, vehicle).message();
+}
+
 TEST(LocalPlanner, CommittedRouteStaysInKnownFreeSpaceWhileTheWholeRouteGoesOnIntoUnknownSpace) {
+  // Two replans from rest, as the closed loop starts: after one scan towards G, and
+  // after a second scan with the camera turned to the first plan's look-ahead point
+  // (Pipeline turns it there). Both committed routes are safe; the second commits to
+  // part of the whole route (after one scan the rest points near the lens lie beside
+  // voxels the narrow frustum never saw, and the rest clearance may leave only a stop).
   int through_unknown = 0;
   for (std::uint64_t seed = 1; seed <= 4; ++seed) {
     PartlySeen s(249, seed);
     LocalPlanner<Band> planner(s.band, searchParams());
-    const LocalPlan& plan = planner.replan(0.0, KinoState{s.start, Vec3::Zero()}, s.goal, Vec3(0, 2, 0));
+    const Vec3 wind(0, 2, 0);
+    const LocalPlan first = planner.replan(0.0, KinoState{s.start, Vec3::Zero()}, s.goal, wind);
+    ASSERT_EQ(first.status, Status::kOk) << "seed " << seed << ": " << first.message;
+    const Vec3 to_look = first.look - s.start;
+    look(s.world, s.sensor, s.map, s.start, std::atan2(to_look.y(), to_look.x()));
+    const RouteSample at = planner.committedReference(0.25);
+    const LocalPlan& plan = planner.replan(0.25, KinoState{at.p, at.v}, s.goal, wind);
     ASSERT_EQ(plan.status, Status::kOk) << "seed " << seed << ": " << plan.message;
-    EXPECT_TRUE(planner.checkSafe(plan.committed, s.start)) << planner.checkSafe(plan.committed, s.start).message();
-    // Every committed sample is known free in the map, and the ground truth agrees.
-    for (double t = 0.0; t <= plan.committed.duration(); t += 0.02) {
-      const Vec3 p = plan.committed.sample(t).p;
-      ASSERT_TRUE(s.map.isFree(p, false)) << "seed " << seed << " t " << t;
+    for (const LocalPlan* p : {&first, &plan}) {
+      EXPECT_TRUE(planner.checkSafe(p->committed, p->committed.startPosition()))
+          << planner.checkSafe(p->committed, p->committed.startPosition()).message();
+      // Every committed sample is known free in the map, and the ground truth agrees.
+      for (double t = 0.0; t <= p->committed.duration(); t += 0.02) {
+        ASSERT_TRUE(s.map.isFree(p->committed.sample(t).p, false)) << "seed " << seed << " t " << t;
+      }
+      EXPECT_GT(routeClearance(s.world, p->committed), 0.45 - 0.1) << "seed " << seed;
+      EXPECT_LT(p->committed.endVelocity().norm(), 1e-6);
     }
-    EXPECT_GT(routeClearance(s.world, plan.committed), 0.45 - 0.1) << "seed " << seed;
-    EXPECT_LT(plan.committed.endVelocity().norm(), 1e-6);
     bool unknown = false;
     for (double t = 0.0; t <= plan.whole.duration(); t += 0.02) unknown |= !s.map.isFree(plan.whole.sample(t).p, false);
     if (unknown) {
       ++through_unknown;
-      EXPECT_LT(plan.t_commit_end, plan.whole.duration()) << "H before the whole route leaves known space";
+      EXPECT_LT(plan.t_commit_end - plan.t_start, plan.whole.duration()) << "H before the whole route leaves known space";
     }
-    // From rest after one scan the frustum near the lens is narrow: H comes early.
-    EXPECT_GT(plan.t_commit_end, 0.2) << "commits to part of the whole route, not only a stop";
+    EXPECT_GT(plan.t_commit_end - 0.25, 0.2) << "seed " << seed << ": commits to part of the whole route, not only a stop";
   }
   EXPECT_GE(through_unknown, 3) << "the whole routes do plan through unknown space";
 }

@@ -117,6 +117,7 @@ void eachField(F&& f, O&... o) {
   KF(local.unknown_clearance);
   KF(local.unknown_blind);
   KF(local.unknown_ramp);
+  KF(local.unknown_rest_clearance);
   KF(local.commit_lead);
   KF(local.min_replan_period);
   KF(local.max_replan_period);

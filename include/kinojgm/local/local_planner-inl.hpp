@@ -122,6 +122,13 @@ Check LocalPlanner<Map, Searcher>::checkSafe(const Route& route, const Vec3& veh
       return fail("comes within the unknown-space clearance", s);
     if (s >= route.duration()) break;
   }
+  // The rest point: no unknown voxel centre within r_rest (+ half a voxel), however
+  // near the vehicle, except around the vehicle itself.
+  const double r_rest = std::min(options_.unknown_rest_clearance, options_.unknown_clearance);
+  const double half = 0.5 * map_->resolution();
+  if (r_rest > 0.0 &&
+      !unknown_.isClearAround(*map_, route.endPosition(), r_rest + half, vehicle, options_.unknown_clearance + half))
+    return fail("comes to rest within the unknown-space rest clearance", route.duration());
   return ok();
 }
 

@@ -53,7 +53,9 @@
 /// **Contract** (checkSafe(), asserted at every replan of the closed-loop tests): the
 /// committed route ends at rest; every sample of it, at most sample_spacing apart, is
 /// free in the map's inflated layer with unknown space occupied, and keeps the
-/// unknown clearance (ramped from the vehicle's position at commit time); its speed
+/// unknown clearance (ramped from the vehicle's position at commit time); its rest
+/// point has no unknown voxel centre within unknown_rest_clearance (no ramp; the
+/// voxels within unknown_clearance of the vehicle's position exempt); its speed
 /// stays within v_max and its commanded acceleration within a_max (up to 1e-6
 /// relative). Emergency brakes are the only routes exempt, and they are counted.
 ///
@@ -69,7 +71,7 @@
 /// available to users (it is copied to both searchers).
 ///
 /// Requirements: `Map` as for the searchers (search/map_concept.hpp) plus toIndex(p)
-/// and state(idx) for UnknownClearance and window() (VoxelMap, AltitudeBandMap);
+/// toCenter(idx) and state(idx) for UnknownClearance and window() (VoxelMap, AltitudeBandMap);
 /// `Searcher` constructible from (const Map&, const SearchParams&), with
 /// `Status search(const KinoState&, const KinoState&, const Vec3&, SearchResult*)`.
 /// Holds a reference to the map, which must outlive it. Not thread-safe. No heap

@@ -80,6 +80,13 @@ struct LocalPlannerOptions {
   double unknown_clearance{0.3};
   double unknown_blind{0.5};  ///< >= 0.
   double unknown_ramp{1.0};   ///< > 0.
+  /// The committed route's rest point keeps min(unknown_rest_clearance,
+  /// unknown_clearance) from unknown space without the ramp, however near the vehicle
+  /// it is (issue 10, Table II seed 33: a brake came to rest 0.4 m ahead, inside
+  /// unknown_blind, beside a trunk face the camera had not yet seen). Voxels within
+  /// unknown_clearance of the vehicle's own position are exempt: the vehicle is there,
+  /// and near-lens voxels beside it are seldom observed. >= 0; 0 turns it off.
+  double unknown_rest_clearance{0.25};
 
   // ---- timing ----
   /// When a replan is due (LocalPlanner::replanDue()): at once when there is no
@@ -128,8 +135,8 @@ struct LocalPlannerOptions {
     if (!pos(brake_deceleration)) return bad("brake_deceleration must be > 0");
     if (!pos(hold_duration)) return bad("hold_duration must be > 0");
     if (!pos(sample_spacing)) return bad("sample_spacing must be > 0");
-    if (!nonneg(unknown_clearance) || !nonneg(unknown_blind) || !pos(unknown_ramp))
-      return bad("unknown_clearance and unknown_blind must be >= 0, unknown_ramp > 0");
+    if (!nonneg(unknown_clearance) || !nonneg(unknown_blind) || !pos(unknown_ramp) || !nonneg(unknown_rest_clearance))
+      return bad("unknown_clearance, unknown_blind and unknown_rest_clearance must be >= 0, unknown_ramp > 0");
     if (!nonneg(latency)) return bad("latency must be >= 0");
     if (!pos(commit_lead) || !pos(min_replan_period) || !pos(max_replan_period) ||
         min_replan_period > max_replan_period)

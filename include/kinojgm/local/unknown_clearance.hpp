@@ -48,14 +48,15 @@ class UnknownClearance {
   /// [m] as above.
   UnknownClearance(double radius, double resolution, double blind = 0.5, double ramp = 1.0)
       : radius_(radius), resolution_(resolution), blind_(blind), ramp_(std::max(ramp, 1e-9)) {
-    const int k = static_cast<int>(std::ceil(radius / resolution)) + 1;  // the gap is |d| - 1 voxels
+    const double reach = radius + resolution;  // isClearAround() looks up to radius + resolution / 2
+    const int k = static_cast<int>(std::ceil(reach / resolution)) + 1;  // the gap is |d| - 1 voxels
     for (int z = -k; z <= k; ++z)
       for (int y = -k; y <= k; ++y)
         for (int x = -k; x <= k; ++x) {
           // Gap between the two cubes, in voxels, per axis: max(|d| - 1, 0).
           const Vec3 gap(std::max(std::abs(x) - 1, 0), std::max(std::abs(y) - 1, 0), std::max(std::abs(z) - 1, 0));
           const double g = gap.norm() * resolution;
-          if (g <= radius + 1e-9) stencil_.push_back({Vec3i(x, y, z), g});
+          if (g <= reach + 1e-9) stencil_.push_back({Vec3i(x, y, z), g});
         }
     std::sort(stencil_.begin(), stencil_.end(), [](const Offset& a, const Offset& b) { return a.gap < b.gap; });
   }
@@ -70,6 +71,27 @@ class UnknownClearance {
     const Vec3i c = map.toIndex(p);
     for (const Offset& o : stencil_) {
       if (o.gap > radius + 1e-9) break;
+      const CellState s = map.state(Vec3i(c + o.d));
+      if (s == CellState::kUnknown || s == CellState::kOutOfWindow) return false;
+    }
+    return true;
+  }
+
+  /// True when no voxel whose centre lies within `radius` [m] of p is Unknown or out of
+  /// the window, leaving out the voxels whose centre lies within `exempt_radius` [m] of
+  /// `exempt` (the vehicle's own surroundings: it is there). Centre distances, not the
+  /// conservative cube gaps of isClear(), so that a point at `exempt` itself is clear
+  /// whenever radius <= exempt_radius. radius <= radius() + resolution / 2. `Map` needs
+  /// toCenter(idx) as well.
+  template <class Map>
+  bool isClearAround(const Map& map, const Vec3& p, double radius, const Vec3& exempt, double exempt_radius) const {
+    const Vec3i c = map.toIndex(p);
+    const Vec3 centre = map.toCenter(c);
+    const double r2 = radius * radius, e2 = exempt_radius * exempt_radius;
+    for (const Offset& o : stencil_) {
+      if (o.gap > radius + 1e-9) break;  // centre distances are >= the cube gap
+      const Vec3 q = centre + o.d.cast<double>() * resolution_;
+      if ((q - p).squaredNorm() > r2 || (q - exempt).squaredNorm() <= e2) continue;
       const CellState s = map.state(Vec3i(c + o.d));
       if (s == CellState::kUnknown || s == CellState::kOutOfWindow) return false;
     }
