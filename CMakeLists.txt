@@ -53,7 +53,7 @@ target_include_directories(kinojgm PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(kinojgm
-  PUBLIC Eigen3::Eigen
+  PUBLIC Eigen3::Eigen Threads::Threads  # std::thread in the headers (Pipeline's worker, VoxelMap's insert_threads)
   PRIVATE fcl ${KINOJGM_NLOPT_TARGET} ${KINOJGM_YAML_CPP_TARGET} $<BUILD_INTERFACE:kinojgm_project_options>
           # Header-only, used by src/io and src/gp only: consumers of the installed library need none of it.
           $<BUILD_INTERFACE:nlohmann_json::nlohmann_json>)

@@ -77,10 +77,11 @@ double crossingsOf(const DepthScan& scan) {
   return visits;
 }
 
-void insertVoxelMap(benchmark::State& state, int width, int height, bool fresh, RayKernel kernel) {
+void insertVoxelMap(benchmark::State& state, int width, int height, bool fresh, RayKernel kernel, int threads) {
   const DepthScan& scan = scanOf(width, height);
   VoxelMapParams params = mapParams();
   params.ray_kernel = kernel;
+  params.insert_threads = threads;
   if (!params.validate()) {
     state.SkipWithError("this CPU has no AVX2");
     return;
@@ -293,11 +294,21 @@ int main(int argc, char** argv) {
     for (const auto& [w, h] : sizes) {
       const std::string suffix = std::string(fresh ? "/fresh/" : "/steady/") + std::to_string(w) + "x" + std::to_string(h);
       benchmark::RegisterBenchmark(("BM_InsertScan/VoxelMapScalar" + suffix).c_str(), insertVoxelMap, w, h, fresh,
-                                   RayKernel::kScalar)
+                                   RayKernel::kScalar, 1)
           ->Unit(benchmark::kMicrosecond);
       benchmark::RegisterBenchmark(("BM_InsertScan/VoxelMapAvx2" + suffix).c_str(), insertVoxelMap, w, h, fresh,
-                                   RayKernel::kAvx2)
+                                   RayKernel::kAvx2, 1)
           ->Unit(benchmark::kMicrosecond);
+      // VoxelMapParams::insert_threads = 2: wall time is what the threads save (the
+      // CPU column counts the calling thread only), so these report real time.
+      benchmark::RegisterBenchmark(("BM_InsertScan/VoxelMapScalar2Threads" + suffix).c_str(), insertVoxelMap, w, h,
+                                   fresh, RayKernel::kScalar, 2)
+          ->Unit(benchmark::kMicrosecond)
+          ->UseRealTime();
+      benchmark::RegisterBenchmark(("BM_InsertScan/VoxelMapAvx22Threads" + suffix).c_str(), insertVoxelMap, w, h,
+                                   fresh, RayKernel::kAvx2, 2)
+          ->Unit(benchmark::kMicrosecond)
+          ->UseRealTime();
 #ifdef KINOJGM_HAVE_OCTOMAP
       benchmark::RegisterBenchmark(("BM_InsertScan/OctoMap" + suffix).c_str(), insertOctoMap, w, h, fresh)
           ->Unit(benchmark::kMicrosecond);

@@ -13,6 +13,7 @@ macro(kinojgm_require package debian_package)
 endmacro()
 
 kinojgm_require(Eigen3 libeigen3-dev 3.4 NO_MODULE)
+kinojgm_require(Threads libc6-dev)
 kinojgm_require(ccd libccd-dev)
 kinojgm_require(fcl libfcl-dev 0.7)
 kinojgm_require(NLopt libnlopt-cxx-dev 2.7)

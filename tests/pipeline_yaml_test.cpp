@@ -53,6 +53,7 @@ void eachField(F&& f, O&... o) {
   KF(map.distance_field);
   KF(map.distance_max);
   KF(map.ray_kernel);
+  KF(map.insert_threads);
 
   KF(search.v_max);
   KF(search.a_max);

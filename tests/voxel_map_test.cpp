@@ -1185,6 +1185,88 @@ TEST(VoxelMapRayKernel, ScalarIsForcedByTheParamsAndAvx2IsValidExactlyWhenTheCpu
   EXPECT_FALSE(p.validate());
 }
 
+TEST(VoxelMapInsertThreads, ThreadedWalksBuildTheSameMapAndStatsAsOneThread) {
+  // The scans of the kernel test below (forest, clutter, grid-aligned, zero-length,
+  // non-finite and huge points, recentering), large enough to split: 96 x 64 depth
+  // pixels + 3000 points = 9144 rays, so 2 and 4 threads get 2 and 4 parts of >= 2048
+  // rays. A voxel hit in one part and crossed in another must end up hit once, as
+  // with one thread; both ray kernels.
+  const ObstacleWorld world = smallForest(14.0, 70, 19, {Vec3(0, 0, 1), Vec3(2.5, -1.5, 1.2), Vec3(-3.2, 2.9, 0.7)});
+  std::vector<RayKernel> kernels{RayKernel::kScalar};
+  if (detail::cpuHasAvx2()) kernels.push_back(RayKernel::kAvx2);
+  for (const RayKernel kernel : kernels) {
+    VoxelMapParams mp;
+    mp.window_size = Vec3(8.0, 7.3, 3.0);
+    mp.max_range = 3.5;
+    mp.ray_kernel = kernel;
+    VoxelMap one(mp);
+    mp.insert_threads = 2;
+    VoxelMap two(mp);
+    mp.insert_threads = 4;
+    VoxelMap four(mp);
+    DepthSensorParams sp;
+    sp.width = 96;
+    sp.height = 64;
+    sp.max_range = 6.0;
+    DepthSensor sensor(sp);
+    DepthScan scan;
+    Rng rng(2020);
+    const std::vector<Vec3> centres = {Vec3(0, 0, 1), Vec3(2.5, -1.5, 1.2), Vec3(-3.2, 2.9, 0.7)};
+    std::size_t hits = 0, misses = 0;
+    for (int round = 0; round < 8; ++round) {
+      const Vec3 c = centres[static_cast<std::size_t>(round) % centres.size()];
+      for (VoxelMap* m : {&one, &two, &four}) ASSERT_TRUE(m->recenter(c));
+      const Aabb w = one.window();
+      const Vec3 o = rng.uniformVec3(w.min + Vec3::Constant(0.05), w.max - Vec3::Constant(0.05));
+      ASSERT_TRUE(sensor.scan(world, o, Quat(Eigen::AngleAxisd(rng.uniform(-3.2, 3.2), Vec3::UnitZ())), &scan));
+      PointCloud pts = scan.points_W;
+      for (int k = 0; k < 3000; ++k) {
+        const double u = rng.uniform();
+        if (u < 0.6) {
+          pts.push_back(o + rng.uniformVec3(Vec3::Constant(-6.0), Vec3::Constant(6.0)));
+        } else if (u < 0.9) {
+          Vec3 g = rng.uniformVec3(w.min, w.max);
+          for (int i = 0; i < 3; ++i)
+            if (rng.uniform() < 0.7) g[i] = std::round(g[i] * 10.0) / 10.0;
+          pts.push_back(g);
+        } else if (u < 0.95) {
+          pts.push_back(o);
+        } else if (u < 0.97) {
+          pts.push_back(Vec3(kNaN, 0.0, 1.0));
+        } else {
+          pts.push_back(o + Vec3(1e300, -2.0, 0.5));
+        }
+      }
+      ASSERT_GE(pts.size(), 4u * 2048u);
+      const auto r1 = one.insertPointCloud(o, pts);
+      const auto r2 = two.insertPointCloud(o, pts);
+      const auto r4 = four.insertPointCloud(o, pts);
+      ASSERT_TRUE(r1 && r2 && r4);
+      EXPECT_TRUE(sameStats(*r1, *r2)) << "2 threads, round " << round;
+      EXPECT_TRUE(sameStats(*r1, *r4)) << "4 threads, round " << round;
+      ASSERT_TRUE(sameMaps(one, two)) << "2 threads, round " << round;
+      ASSERT_TRUE(sameMaps(one, four)) << "4 threads, round " << round;
+      hits += r1->hit_voxels;
+      misses += r1->miss_voxels;
+    }
+    EXPECT_GT(hits, 1000u);
+    EXPECT_GT(misses, 10000u);
+    EXPECT_GT(four.memoryBytes(), one.memoryBytes()) << "the extra threads' marks are counted";
+  }
+}
+
+TEST(VoxelMapInsertThreads, ThreadCountsOutsideOneToSixtyFourAreRefused) {
+  VoxelMapParams p;
+  for (const int t : {0, -1, 65}) {
+    p.insert_threads = t;
+    EXPECT_FALSE(p.validate()) << t;
+  }
+  for (const int t : {1, 2, 64}) {
+    p.insert_threads = t;
+    EXPECT_TRUE(p.validate()) << t;
+  }
+}
+
 TEST(VoxelMapRayKernel, Avx2AndScalarWalksBuildTheSameMapBitForBitOnRandomScans) {
   if (!detail::cpuHasAvx2()) GTEST_SKIP() << "no AVX2 on this CPU: only the scalar walk exists";
   // Forest depth scans from poses near and far from the window's faces (rays leave

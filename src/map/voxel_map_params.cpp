@@ -59,6 +59,7 @@ Check VoxelMapParams::validate() const {
     return bad("ray_kernel must be kAuto, kScalar or kAvx2");
   if (ray_kernel == RayKernel::kAvx2 && !detail::cpuHasAvx2())
     return bad("ray_kernel kAvx2 needs a CPU with AVX2 (and an x86-64 GCC/Clang build)");
+  if (insert_threads < 1 || insert_threads > 64) return bad("insert_threads must be in 1..64");
   return ok();
 }
 

@@ -139,6 +139,7 @@ void describe(V& v, VoxelMapParams& p) {
   v("distance_field", p.distance_field);
   v("distance_max", p.distance_max);
   v("ray_kernel", p.ray_kernel);
+  v("insert_threads", p.insert_threads);
 }
 
 template <class V>

@@ -32,6 +32,7 @@ map:
   distance_field: false
   distance_max: 2.0
   ray_kernel: auto
+  insert_threads: 1
 search:
   v_max: 3.0
   a_max: 4.25

@@ -6,6 +6,8 @@
 #include <cmath>
 #include <limits>
 #include <stdexcept>
+#include <system_error>
+#include <thread>
 #include <utility>
 
 namespace kinojgm {
@@ -58,7 +60,7 @@ std::size_t BasicVoxelMap<O>::memoryBytes() const {
   return value_.capacity() * sizeof(Value) + info_.capacity() * sizeof(std::uint32_t) + mark_.capacity() +
          (hit_list_.capacity() + miss_list_.capacity() + run_begin_.capacity()) * sizeof(std::uint32_t) +
          (runs_.capacity() + row_buf_.capacity() + edt_grid_.capacity()) * sizeof(std::int32_t) +
-         dist_.capacity() * sizeof(float) +
+         dist_.capacity() * sizeof(float) + walkScratchBytes() +
          (edt_ws_.v.capacity() + edt_ws_.f.capacity()) * sizeof(int) + edt_ws_.z.capacity() * sizeof(double);
 }
 
@@ -214,10 +216,11 @@ Result<InsertStats> BasicVoxelMap<O>::insertPointCloud(const Vec3& origin_W, con
 
   InsertStats st;
   st.points = n;
-  if (rayKernel() == RayKernel::kAvx2) {
-    walkAvx2(ctx, points, n, &st);
+  constexpr std::size_t kMinRaysPerThread = 2048;
+  if (params_.insert_threads > 1 && n >= 2 * kMinRaysPerThread) {
+    walkThreaded(ctx, points, n, &st);
   } else {
-    walkScalar(ctx, points, n, &st);
+    walk(ctx, points, n, WalkOut{mark_.data(), &hit_list_, &miss_list_, &st});
   }
 
   // Apply: every queued voxel once, hits first; a voxel queued as a miss and later
@@ -243,19 +246,110 @@ Result<InsertStats> BasicVoxelMap<O>::insertPointCloud(const Vec3& origin_W, con
   return st;
 }
 
+template <class O>
+void BasicVoxelMap<O>::walk(const RayContext& ctx, const Vec3* points, std::size_t n, const WalkOut& out) const {
+  if (rayKernel() == RayKernel::kAvx2) {
+    walkAvx2(ctx, points, n, out);
+  } else {
+    walkScalar(ctx, points, n, out);
+  }
+}
+
+// The rays split into insert_threads contiguous parts (at least kMinRaysPerThread
+// each), part 0 on the calling thread into the map's own marks and lists, the others
+// on threads started here into their WalkScratch; then the extra parts' voxels are
+// merged into the map's lists through its marks, hits first (a hit wins), and their
+// marks cleared. The apply pass that follows treats every voxel once whatever part
+// queued it, so the map and the counters are those of one thread. A thread that
+// cannot be started walks its part on the calling thread afterwards.
+template <class O>
+void BasicVoxelMap<O>::walkThreaded(const RayContext& ctx, const Vec3* points, std::size_t n, InsertStats* st) {
+  constexpr std::size_t kMinRaysPerThread = 2048;
+  const std::size_t parts = std::min<std::size_t>(params_.insert_threads, n / kMinRaysPerThread);
+  if (walk_scratch_.size() < parts - 1) {
+    walk_scratch_.resize(parts - 1);
+    for (WalkScratch& w : walk_scratch_) {
+      if (w.mark.size() != mark_.size()) w.mark.assign(mark_.size(), 0u);
+    }
+  }
+  const std::size_t per = n / parts;
+  auto range = [&](std::size_t p, std::size_t* first, std::size_t* count) {
+    *first = p * per;
+    *count = p + 1 == parts ? n - *first : per;
+  };
+  std::vector<std::thread> threads;
+  std::vector<std::size_t> inline_parts;
+  threads.reserve(parts - 1);
+  for (std::size_t p = 1; p < parts; ++p) {
+    WalkScratch& w = walk_scratch_[p - 1];
+    w.st = InsertStats{};
+    std::size_t first = 0, count = 0;
+    range(p, &first, &count);
+    const WalkOut out{w.mark.data(), &w.hits, &w.misses, &w.st};
+    try {
+      threads.emplace_back([this, &ctx, points, first, count, out] { walk(ctx, points + first, count, out); });
+    } catch (const std::system_error&) {
+      inline_parts.push_back(p);
+    }
+  }
+  {
+    std::size_t first = 0, count = 0;
+    range(0, &first, &count);
+    walk(ctx, points + first, count, WalkOut{mark_.data(), &hit_list_, &miss_list_, st});
+  }
+  for (const std::size_t p : inline_parts) {
+    WalkScratch& w = walk_scratch_[p - 1];
+    std::size_t first = 0, count = 0;
+    range(p, &first, &count);
+    walk(ctx, points + first, count, WalkOut{w.mark.data(), &w.hits, &w.misses, &w.st});
+  }
+  for (std::thread& t : threads) t.join();
+  std::uint8_t* const mark = mark_.data();
+  std::size_t clipped = st->clipped;
+  for (std::size_t p = 1; p < parts; ++p) {
+    WalkScratch& w = walk_scratch_[p - 1];
+    for (const std::uint32_t lin : w.hits) {
+      w.mark[lin] = 0;
+      if (mark[lin] != 2) {
+        mark[lin] = 2;
+        hit_list_.push_back(lin);
+      }
+    }
+    st->rejected += w.st.rejected;
+    st->truncated += w.st.truncated;
+    clipped += w.st.clipped;
+    w.hits.clear();
+  }
+  for (std::size_t p = 1; p < parts; ++p) {
+    WalkScratch& w = walk_scratch_[p - 1];
+    for (const std::uint32_t lin : w.misses) {
+      w.mark[lin] = 0;
+      if (mark[lin] == 0) {
+        mark[lin] = 1;
+        miss_list_.push_back(lin);
+      }
+    }
+    w.misses.clear();
+  }
+  st->clipped = clipped;
+}
+
 // The portable walk: one ray at a time, setup and walk interleaved.
 template <class O>
-void BasicVoxelMap<O>::walkScalar(const RayContext& ctx, const Vec3* points, std::size_t n, InsertStats* st) {
+void BasicVoxelMap<O>::walkScalar(const RayContext& ctx, const Vec3* points, std::size_t n, const WalkOut& out) const {
   // The walks below run on local copies (lanes, counters, the mark array's base
   // pointer) whose addresses never escape, so the byte stores into the marks cannot
   // alias them and the lane state stays in registers.
-  std::uint8_t* const mark = mark_.data();
+  std::uint8_t* const mark = out.mark;
+  std::vector<std::uint32_t>& hit_list = *out.hits;
+  std::vector<std::uint32_t>& miss_list = *out.misses;
+  InsertStats* const st = out.st;
   std::size_t clipped = 0;
   const auto queue_miss = [&](std::ptrdiff_t lin) {
     std::uint8_t& m = mark[lin];
     if (m == 0) {
       m = 1;
-      miss_list_.push_back(static_cast<std::uint32_t>(lin));
+      miss_list.push_back(static_cast<std::uint32_t>(lin));
     }
   };
   // One Amanatides-Woo step, branch-free but for the loop exit: the same keys and
@@ -289,7 +383,7 @@ void BasicVoxelMap<O>::walkScalar(const RayContext& ctx, const Vec3* points, std
       std::uint8_t& m = mark[r.lin];
       if (m != 2) {
         m = 2;
-        hit_list_.push_back(static_cast<std::uint32_t>(r.lin));
+        hit_list.push_back(static_cast<std::uint32_t>(r.lin));
       }
     }
   };
@@ -312,20 +406,21 @@ void BasicVoxelMap<O>::walkScalar(const RayContext& ctx, const Vec3* points, std
     }
     finish(lane);
   }
-  st->clipped = clipped;
+  st->clipped += clipped;
 }
 
 // The AVX2 walk (detail::walkRaysAvx2, 8 rays at once): rays are set up in chunks
 // small enough to stay in L1 and the kernel's staging lists are appended to the
 // per-scan lists whenever it stops. Marks the same voxels as walkScalar().
 template <class O>
-void BasicVoxelMap<O>::walkAvx2(const RayContext& ctx, const Vec3* points, std::size_t n, InsertStats* st) {
+void BasicVoxelMap<O>::walkAvx2(const RayContext& ctx, const Vec3* points, std::size_t n, const WalkOut& out) const {
+  InsertStats* const st = out.st;
   constexpr std::size_t kChunk = 64;
   RayLane chunk[kChunk];
   detail::RayWalkLanes lanes;
   lanes.reset();
   detail::RayWalkSink sink;
-  sink.mark = mark_.data();
+  sink.mark = out.mark;
   std::size_t k = 0, m = 0;
   const auto refill = [&] {
     m = 0;
@@ -337,14 +432,14 @@ void BasicVoxelMap<O>::walkAvx2(const RayContext& ctx, const Vec3* points, std::
   refill();
   for (;;) {
     const detail::RayWalkResult r = detail::walkRaysAvx2(chunk, m, k >= n, &lanes, &sink);
-    hit_list_.insert(hit_list_.end(), sink.hits, sink.hits + sink.num_hits);
-    miss_list_.insert(miss_list_.end(), sink.misses, sink.misses + sink.num_misses);
+    out.hits->insert(out.hits->end(), sink.hits, sink.hits + sink.num_hits);
+    out.misses->insert(out.misses->end(), sink.misses, sink.misses + sink.num_misses);
     sink.num_hits = 0;
     sink.num_misses = 0;
     if (r == detail::RayWalkResult::kDone) break;
     if (r == detail::RayWalkResult::kNeedRays) refill();
   }
-  st->clipped = sink.clipped;
+  st->clipped += sink.clipped;
 }
 
 // Prepares the walk of one point's ray in window-local linear indices (the per-scan

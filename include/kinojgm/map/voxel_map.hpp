@@ -414,8 +414,32 @@ class BasicVoxelMap {
   // indices; the same layout feeds the AVX2 kernel.
   using RayLane = detail::RayWalk;
   bool setupRay(const RayContext& ctx, const Vec3& p, RayLane* lane, InsertStats* st) const;
-  void walkScalar(const RayContext& ctx, const Vec3* points, std::size_t n, InsertStats* st);
-  void walkAvx2(const RayContext& ctx, const Vec3* points, std::size_t n, InsertStats* st);
+  // Where one walk queues its voxels: per-scan marks (0 / 1 miss / 2 hit queued, by
+  // local linear index, num_cells_ + 3 bytes), the hit and miss lists, and the
+  // counters setupRay() and the walk keep (rejected, truncated, clipped).
+  struct WalkOut {
+    std::uint8_t* mark{nullptr};
+    std::vector<std::uint32_t>* hits{nullptr};
+    std::vector<std::uint32_t>* misses{nullptr};
+    InsertStats* st{nullptr};
+  };
+  // An extra thread's walk buffers (params_.insert_threads > 1); its marks are all
+  // zero between scans.
+  struct WalkScratch {
+    std::vector<std::uint8_t> mark;
+    std::vector<std::uint32_t> hits, misses;
+    InsertStats st;
+  };
+  void walk(const RayContext& ctx, const Vec3* points, std::size_t n, const WalkOut& out) const;
+  void walkScalar(const RayContext& ctx, const Vec3* points, std::size_t n, const WalkOut& out) const;
+  void walkAvx2(const RayContext& ctx, const Vec3* points, std::size_t n, const WalkOut& out) const;
+  void walkThreaded(const RayContext& ctx, const Vec3* points, std::size_t n, InsertStats* st);
+  std::size_t walkScratchBytes() const {
+    std::size_t b = 0;
+    for (const WalkScratch& w : walk_scratch_)
+      b += w.mark.capacity() + (w.hits.capacity() + w.misses.capacity()) * sizeof(std::uint32_t);
+    return b;
+  }
   void updateLocal(std::uint32_t lin, bool hit, InsertStats* st);
   void updateCell(std::size_t i, bool hit, InsertStats* st);
   void addStencil(std::size_t i, int delta);
@@ -450,6 +474,7 @@ class BasicVoxelMap {
   std::vector<std::uint8_t> mark_;
   std::vector<std::uint32_t> hit_list_;
   std::vector<std::uint32_t> miss_list_;
+  std::vector<WalkScratch> walk_scratch_;  // params_.insert_threads - 1, made at the first threaded scan
   double inv_nx_{1.0}, inv_nxy_{1.0};
   // Flipped-cell bounding box of the current scan (local), for the distance field.
   Vec3i flip_lo_{Vec3i::Zero()}, flip_hi_{Vec3i::Zero()};

@@ -101,12 +101,19 @@ struct VoxelMapParams {
   double distance_max{2.0};
   /// Ray walk used by insertPointCloud() (a speed choice only: the map is the same).
   RayKernel ray_kernel{RayKernel::kAuto};
+  /// Threads insertPointCloud() walks the rays on, 1..64 (1: the calling thread
+  /// only). With more, a scan of at least 2048 rays per thread is split into
+  /// contiguous parts walked at once, each with its own per-scan marks (a window's
+  /// worth of bytes per extra thread), merged once; the map and the InsertStats are
+  /// the same as with one thread. Threads are started per scan (tens of
+  /// microseconds each); the apply pass stays on the calling thread.
+  int insert_threads{1};
 
   /// Ok, or kInvalidArgument naming the first offending field: non-finite values,
   /// resolution <= 0, window sizes <= 0 or more than 2^27 voxels in total, a window or
   /// z_min beyond 2^29 voxels from the origin, inflation < 0 or > 20 voxels,
   /// probabilities outside the ranges above, max_range <= 0, distance_max <= 0,
-  /// ray_kernel kAvx2 on a CPU (or build) without AVX2.
+  /// ray_kernel kAvx2 on a CPU (or build) without AVX2, insert_threads outside 1..64.
   Check validate() const;
 
   /// Voxels per axis: max(1, round(window_size / resolution)).
