@@ -11,6 +11,7 @@
 #include <benchmark/benchmark.h>
 
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <vector>
 
@@ -143,12 +144,27 @@ void runRti(benchmark::State& state, M* mpc) {
   state.counters["rmse_m"] = benchmark::Counter(std::sqrt(err2 / count));
 }
 
-MpcOptions benchOptions(int N, bool fused_factorisation = false) {
+/// The QP factorisation kernel of a benchmark argument, so that the kernels run in the
+/// same process: 0 the portable default (Eigen lazy products), 1 the portable fused
+/// kernel (fused_factorisation), 2 the AVX2+FMA kernel (QpKernel::kAvx2).
+void setQpKernel(RiccatiIpmOptions* o, std::int64_t kernel) {
+  o->fused_factorisation = kernel == 1;
+  o->kernel = kernel == 2 ? QpKernel::kAvx2 : QpKernel::kPortable;
+}
+
+/// True (after SkipWithError) when the benchmark asks for the AVX2 kernel on a CPU
+/// without it.
+bool skipWithoutAvx2(benchmark::State& state, std::int64_t kernel) {
+  if (kernel != 2 || detail::cpuHasAvx2Fma()) return false;
+  state.SkipWithError("no AVX2+FMA on this CPU");
+  return true;
+}
+
+MpcOptions benchOptions(int N, std::int64_t qp_kernel = 0) {
   MpcOptions o;
   o.horizon = N;
   o.max_polytope_faces = 12;
-  // true: RiccatiIpm's fused factorisation kernel, for both kernels in one run.
-  o.qp.fused_factorisation = fused_factorisation;
+  setQpKernel(&o.qp, qp_kernel);
   return o;
 }
 
@@ -226,13 +242,15 @@ void BM_MpcRtiStep_Gp(benchmark::State& state) {
     state.SkipWithError("the ResidualModel could not be fitted");
     return;
   }
-  Mpc<ResidualModel> mpc(benchOptions(static_cast<int>(state.range(0)), state.range(1) != 0), QuadrotorParams{}, gp);
+  if (skipWithoutAvx2(state, state.range(1))) return;
+  Mpc<ResidualModel> mpc(benchOptions(static_cast<int>(state.range(0)), state.range(1)), QuadrotorParams{}, gp);
   runRti(state, &mpc);
 }
-/// Second argument: 1 the fused factorisation kernel, 0 the default one.
+/// Second argument: the QP factorisation kernel (setQpKernel: 0 portable default,
+/// 1 portable fused, 2 AVX2+FMA).
 BENCHMARK(BM_MpcRtiStep_Gp)
-    ->ArgsProduct({{10, 20, 40, 80}, {0, 1}})
-    ->ArgNames({"N", "fused"})
+    ->ArgsProduct({{10, 20, 40, 80}, {0, 1, 2}})
+    ->ArgNames({"N", "kernel"})
     ->Unit(benchmark::kMicrosecond);
 
 /// The residual model alone: mean and Jacobian at a state of the scenario.
@@ -339,14 +357,16 @@ OcpQp<12, 4> firstSqpQp(int N) {
 }
 
 /// The QP solver alone, on the QP of the first SQP iteration of the SQP instance.
-/// Second argument: 1 the fused factorisation kernel, 0 the default one.
+/// Second argument: the factorisation kernel (setQpKernel: 0 portable default,
+/// 1 portable fused, 2 AVX2+FMA).
 void BM_RiccatiIpmQp(benchmark::State& state) {
+  if (skipWithoutAvx2(state, state.range(1))) return;
   const int N = static_cast<int>(state.range(0));
   const OcpQp<12, 4> qp = firstSqpQp(N);
   OcpQpSolution<12, 4> sol(qp);
   RiccatiIpmWorkspace<12, 4> ws(qp);
   RiccatiIpmOptions opt = MpcOptions::defaultQpOptions();
-  opt.fused_factorisation = state.range(1) != 0;
+  setQpKernel(&opt, state.range(1));
   const RiccatiIpm<12, 4> solver(opt);
   OcpQpResult r;
   for (auto _ : state) {
@@ -357,17 +377,19 @@ void BM_RiccatiIpmQp(benchmark::State& state) {
   state.counters["us_per_it"] = benchmark::Counter(r.solve_time_s * 1e6 / std::max(1, r.iterations));
 }
 BENCHMARK(BM_RiccatiIpmQp)
-    ->ArgsProduct({{10, 20, 40, 80}, {0, 1}})
-    ->ArgNames({"N", "fused"})
+    ->ArgsProduct({{10, 20, 40, 80}, {0, 1, 2}})
+    ->ArgNames({"N", "kernel"})
     ->Unit(benchmark::kMicrosecond);
 
 /// One phase of a RiccatiIpm iteration on the same QP, at the solver's cold start:
 /// phase 0 factorise (fused kernel), 1 factorise (default kernel), 2 one Newton
 /// back-substitution (right-hand sides, backward and forward sweeps, recovery of
-/// the eliminated variables), 3 exact residuals. Counter ns_per_stage = time / N.
+/// the eliminated variables), 3 exact residuals, 4 factorise (AVX2+FMA kernel).
+/// Counter ns_per_stage = time / N.
 void BM_RiccatiIpmPhase(benchmark::State& state) {
   const int N = static_cast<int>(state.range(0));
   const int phase = static_cast<int>(state.range(1));
+  if (skipWithoutAvx2(state, phase == 4 ? 2 : 0)) return;
   const OcpQp<12, 4> qp = firstSqpQp(N);
   OcpQpSolution<12, 4> sol(qp);
   RiccatiIpmWorkspace<12, 4> ws(qp);
@@ -382,6 +404,7 @@ void BM_RiccatiIpmPhase(benchmark::State& state) {
       case 0: benchmark::DoNotOptimize(run.factoriseFused(opt.regularization)); break;
       case 1: benchmark::DoNotOptimize(run.factoriseReference(opt.regularization)); break;
       case 2: run.newtonStep(0.0, false); break;
+      case 4: benchmark::DoNotOptimize(run.factoriseAvx2(opt.regularization)); break;
       default: benchmark::DoNotOptimize(run.residuals(&res)); break;
     }
     benchmark::ClobberMemory();
@@ -391,7 +414,7 @@ void BM_RiccatiIpmPhase(benchmark::State& state) {
                          benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
 }
 BENCHMARK(BM_RiccatiIpmPhase)
-    ->ArgsProduct({{20}, {0, 1, 2, 3}})
+    ->ArgsProduct({{20}, {0, 1, 2, 3, 4}})
     ->ArgNames({"N", "phase"})
     ->Unit(benchmark::kMicrosecond);
 

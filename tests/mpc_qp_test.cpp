@@ -2,7 +2,11 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Dense>
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <stdexcept>
+#include <string>
 #include <vector>
 
 #include "kinojgm/core/random.hpp"
@@ -421,6 +425,223 @@ TEST(RiccatiFusedKernel, SolvesWithTheFusedAndTheReferenceKernelAgree) {
     EXPECT_LE(std::abs(ra.iterations - rb.iterations), 1);
     for (int k = 0; k < 20; ++k) EXPECT_LT((a.u[k] - b.u[k]).lpNorm<Eigen::Infinity>(), 1e-8) << "stage " << k;
   }
+}
+
+
+// ------------------------------------------------------------------ AVX2+FMA stage kernel
+
+/// Largest relative difference of the factors (Luu^-1, Lxu, L) of two workspaces.
+template <int NX, int NU>
+double maxFactorDiff(const RiccatiIpmWorkspace<NX, NU>& a, const RiccatiIpmWorkspace<NX, NU>& b, int N) {
+  double m = 0.0;
+  for (int k = 0; k <= N; ++k) {
+    const auto& x = a.stages[k];
+    const auto& y = b.stages[k];
+    if (k < N) m = std::max(m, relDiff(x.LuuInv, y.LuuInv));
+    if (k == 0) continue;
+    if (k < N) m = std::max(m, relDiff(x.Lxu, y.Lxu));
+    m = std::max(m, relDiff(x.L, y.L));
+  }
+  return m;
+}
+
+/// The tolerance the AVX2 kernel's factors are held to against the portable ones
+/// (FMA and a different summation order change the rounding; measured: below 2e-13
+/// with barrier terms 1e-4..1e4, see the test's output).
+constexpr double kAvx2FactorTol = 1e-10;
+
+TEST(RiccatiAvx2Kernel, FactorsEqualThePortableFactorsTo1e10OnRandomSpdStagesWithSoftRows) {
+  if (!detail::cpuHasAvx2Fma()) GTEST_SKIP() << "no AVX2+FMA on this CPU (or build): only the portable kernel exists";
+  Rng rng(1911);
+  double worst = 0.0;
+  for (int trial = 0; trial < 30; ++trial) {
+    // Soft rows on most trials (their Hessian enters Qs), none on some.
+    const int ng = trial % 3 == 2 ? 0 : 13;
+    FactorCase<12, 4> c(20, ng, rng);
+    if (trial % 5 == 4) {
+      // A state no cost, dynamics or coupling sees: its Schur complement pivot is zero,
+      // so both kernels must clamp it to a zero column.
+      for (int k = 0; k <= 20; ++k) {
+        auto& st = c.qp.stage(k);
+        st.Q.row(11).setZero();
+        st.Q.col(11).setZero();
+        st.A.col(11).setZero();
+        st.S.col(11).setZero();
+        st.C.col(11).setZero();
+      }
+    }
+    RiccatiIpmWorkspace<12, 4> ws_ref = c.ws;
+    const RiccatiIpmOptions opt;
+    detail::RiccatiIpmRun<12, 4> avx2(c.qp, c.sol, c.ws.stages, opt);
+    detail::RiccatiIpmRun<12, 4> ref(c.qp, c.sol, ws_ref.stages, opt);
+    ASSERT_TRUE(ref.factoriseReference(1e-10)) << "trial " << trial;
+    ASSERT_TRUE(avx2.factoriseAvx2(1e-10)) << "trial " << trial;
+    const double d = maxFactorDiff(c.ws, ws_ref, 20);
+    EXPECT_LE(d, kAvx2FactorTol) << "trial " << trial;
+    worst = std::max(worst, d);
+    for (int k = 1; k <= 20; ++k) {
+      const auto& L = c.ws.stages[k].L;
+      EXPECT_TRUE((L.triangularView<Eigen::StrictlyUpper>().toDenseMatrix().array() == 0.0).all()) << "stage " << k;
+      if (trial % 5 == 4 && k < 20) {
+        EXPECT_EQ(L.col(11).norm(), 0.0) << "trial " << trial << " stage " << k;
+      }
+    }
+  }
+  std::printf("[ measured ] AVX2 vs portable factors: max relative difference %.3g\n", worst);
+  RecordProperty("max_rel_factor_diff", std::to_string(worst));
+}
+
+TEST(RiccatiAvx2Kernel, RejectsNonFiniteDataAndAnIndefiniteInputBlockAsThePortableKernelDoes) {
+  if (!detail::cpuHasAvx2Fma()) GTEST_SKIP() << "no AVX2+FMA on this CPU (or build)";
+  Rng rng(1912);
+  const RiccatiIpmOptions opt;
+  for (int what = 0; what < 4; ++what) {
+    FactorCase<12, 4> c(6, 4, rng);
+    auto& st = c.qp.stage(what == 3 ? 0 : 2);
+    switch (what) {
+      case 0: st.A(5, 7) = std::nan(""); break;
+      case 1: st.Q(3, 3) = INFINITY; break;
+      case 2: st.B(0, 1) = -INFINITY; break;
+      default: st.R(2, 2) = -1e9; break;  // at stage 0: only the input block is factored
+    }
+    RiccatiIpmWorkspace<12, 4> ws_ref = c.ws;
+    detail::RiccatiIpmRun<12, 4> avx2(c.qp, c.sol, c.ws.stages, opt);
+    detail::RiccatiIpmRun<12, 4> ref(c.qp, c.sol, ws_ref.stages, opt);
+    EXPECT_FALSE(ref.factoriseReference(1e-10)) << "case " << what;
+    EXPECT_FALSE(avx2.factoriseAvx2(1e-10)) << "case " << what;
+  }
+}
+
+TEST(RiccatiAvx2Kernel, OneNewtonStepAndWholeSolvesAgreeWithThePortableKernelOnQpsWithActiveSoftRows) {
+  if (!detail::cpuHasAvx2Fma()) GTEST_SKIP() << "no AVX2+FMA on this CPU (or build)";
+  Rng rng(1913);
+  RiccatiIpmOptions avx2_opt = RiccatiIpmOptions::precise();
+  avx2_opt.kernel = QpKernel::kAvx2;
+  RiccatiIpmOptions ref_opt = avx2_opt;
+  ref_opt.kernel = QpKernel::kPortable;
+  const RiccatiIpm<12, 4> avx2(avx2_opt), ref(ref_opt);
+  ASSERT_EQ(avx2.kernel(), QpKernel::kAvx2);
+  ASSERT_EQ(ref.kernel(), QpKernel::kPortable);
+  constexpr int kFixedIterations = 12;
+  double worst_step = 0.0, worst_fixed = 0.0, worst_same = 0.0, worst_moved = 0.0;
+  for (int trial = 0; trial < 8; ++trial) {
+    // One Newton step (factorisation and both sweeps) at a random interior point.
+    {
+      FactorCase<12, 4> c(20, 13, rng);
+      RiccatiIpmWorkspace<12, 4> ws_ref = c.ws;
+      detail::RiccatiIpmRun<12, 4> a(c.qp, c.sol, c.ws.stages, avx2_opt);
+      detail::RiccatiIpmRun<12, 4> b(c.qp, c.sol, ws_ref.stages, ref_opt);
+      OcpQpResult ra, rb;
+      ASSERT_TRUE(a.residuals(&ra));
+      ASSERT_TRUE(b.residuals(&rb));
+      ASSERT_TRUE(a.factorise(1e-10));
+      ASSERT_TRUE(b.factorise(1e-10));
+      a.newtonStep(0.1, false);
+      b.newtonStep(0.1, false);
+      for (int k = 0; k <= 20; ++k) {
+        const auto& x = c.ws.stages[k];
+        const auto& y = ws_ref.stages[k];
+        double d = relDiff(x.dx, y.dx);
+        if (k < 20) d = std::max({d, relDiff(x.du, y.du), relDiff(x.dpi, y.dpi)});
+        if (c.qp.stage(k).ng > 0) d = std::max(d, relDiff(x.ds, y.ds));
+        EXPECT_LE(d, 1e-10) << "trial " << trial << " stage " << k;
+        worst_step = std::max(worst_step, d);
+      }
+    }
+    // The same number of interior-point iterations, stopped before convergence (the
+    // solves below take 19-20): the iterates agree to the tight tolerance.
+    const OcpQp<12, 4> qp = randomQp<12, 4>(20, 13, rng, 0.8);
+    {
+      RiccatiIpmOptions fa = avx2_opt, fb = ref_opt;
+      fa.max_iterations = fb.max_iterations = kFixedIterations;
+      OcpQpSolution<12, 4> a(qp), b(qp);
+      RiccatiIpmWorkspace<12, 4> wa(qp), wb(qp);
+      const OcpQpResult ra = RiccatiIpm<12, 4>(fa).solve(qp, &a, &wa);
+      const OcpQpResult rb = RiccatiIpm<12, 4>(fb).solve(qp, &b, &wb);
+      ASSERT_EQ(ra.status, Status::kMaxIterations) << ra.message;
+      ASSERT_EQ(rb.status, Status::kMaxIterations) << rb.message;
+      for (int k = 0; k <= 20; ++k) {
+        double d = std::max({relDiff(a.x[k], b.x[k]), relDiff(a.s[k], b.s[k]), relDiff(a.lam_g[k], b.lam_g[k])});
+        if (k < 20) d = std::max({d, relDiff(a.u[k], b.u[k]), relDiff(a.pi[k], b.pi[k])});
+        EXPECT_LE(d, 1e-10) << "trial " << trial << " stage " << k;
+        worst_fixed = std::max(worst_fixed, d);
+      }
+    }
+    // Whole solves to 1e-10 tolerances, soft rows active at the optimum. Where rounding
+    // moves the stopping test by one iteration, the two answers differ by what the
+    // tolerances allow (measured up to 4e-8 in x), not by the kernel's rounding.
+    OcpQpSolution<12, 4> a(qp), b(qp);
+    RiccatiIpmWorkspace<12, 4> wa(qp), wb(qp);
+    const OcpQpResult ra = avx2.solve(qp, &a, &wa);
+    const OcpQpResult rb = ref.solve(qp, &b, &wb);
+    ASSERT_EQ(ra.status, Status::kOk) << ra.message;
+    ASSERT_EQ(rb.status, Status::kOk) << rb.message;
+    EXPECT_GT(rb.slack_sum, 0.0);
+    EXPECT_LE(std::abs(ra.iterations - rb.iterations), 1);
+    const double tol = ra.iterations == rb.iterations ? 1e-10 : 1e-7;
+    for (int k = 0; k <= 20; ++k) {
+      double d = std::max(relDiff(a.x[k], b.x[k]), relDiff(a.s[k], b.s[k]));
+      if (k < 20) d = std::max(d, relDiff(a.u[k], b.u[k]));
+      EXPECT_LE(d, tol) << "trial " << trial << " stage " << k;
+      (ra.iterations == rb.iterations ? worst_same : worst_moved) = std::max(
+          ra.iterations == rb.iterations ? worst_same : worst_moved, d);
+    }
+  }
+  std::printf("[ measured ] AVX2 vs portable, max relative difference: one Newton step %.3g, "
+              "%d iterations %.3g, converged solves stopping at the same iteration %.3g, one apart %.3g\n",
+              worst_step, kFixedIterations, worst_fixed, worst_same, worst_moved);
+}
+
+TEST(RiccatiAvx2Kernel, ValidateRefusesAvx2WithoutAvx2AndFmaAndAutoFallsBackToPortable) {
+  // The rule, on either kind of CPU (the seam takes the CPU's capability).
+  EXPECT_FALSE(detail::checkQpKernel(QpKernel::kAvx2, false));
+  EXPECT_EQ(detail::checkQpKernel(QpKernel::kAvx2, false).status(), Status::kInvalidArgument);
+  EXPECT_TRUE(detail::checkQpKernel(QpKernel::kAvx2, true));
+  EXPECT_TRUE(detail::checkQpKernel(QpKernel::kAuto, false));
+  EXPECT_TRUE(detail::checkQpKernel(QpKernel::kPortable, false));
+  EXPECT_FALSE(detail::checkQpKernel(static_cast<QpKernel>(7), true));
+  EXPECT_EQ(detail::resolveQpKernel(QpKernel::kAuto, false), QpKernel::kPortable);
+  EXPECT_EQ(detail::resolveQpKernel(QpKernel::kAuto, true), QpKernel::kAvx2);
+  EXPECT_EQ(detail::resolveQpKernel(QpKernel::kAvx2, true), QpKernel::kAvx2);
+  EXPECT_EQ(detail::resolveQpKernel(QpKernel::kPortable, true), QpKernel::kPortable);
+  // This CPU: kAvx2 is valid exactly when it has AVX2 and FMA; an invalid choice is a
+  // Status from validate() and an exception from the constructor, never a crash.
+  const bool cpu = detail::cpuHasAvx2Fma();
+  RiccatiIpmOptions o;
+  EXPECT_EQ(o.kernel, QpKernel::kPortable);  // the default keeps the baseline results
+  using Ipm = RiccatiIpm<12, 4>;
+  using SmallIpm = RiccatiIpm<5, 2>;
+  EXPECT_EQ(Ipm(o).kernel(), QpKernel::kPortable);
+  o.kernel = QpKernel::kAvx2;
+  EXPECT_EQ(static_cast<bool>(o.validate()), cpu);
+  if (!cpu) {
+    EXPECT_THROW(Ipm{o}, std::invalid_argument);
+  }
+  o.kernel = QpKernel::kAuto;
+  EXPECT_TRUE(o.validate());
+  EXPECT_EQ(Ipm(o).kernel(), cpu ? QpKernel::kAvx2 : QpKernel::kPortable);
+  // Other dimensions have no AVX2 kernel.
+  EXPECT_EQ(SmallIpm(o).kernel(), QpKernel::kPortable);
+  RiccatiIpm<12, 4> solver;
+  o.kernel = static_cast<QpKernel>(7);
+  EXPECT_FALSE(solver.setOptions(o));
+  EXPECT_EQ(solver.options().kernel, QpKernel::kPortable);
+}
+
+TEST(RiccatiAvx2Kernel, SolveWithTheAvx2KernelDoesNotAllocate) {
+  if (!detail::cpuHasAvx2Fma()) GTEST_SKIP() << "no AVX2+FMA on this CPU (or build)";
+  Rng rng(3);
+  const OcpQp<12, 4> qp = randomQp<12, 4>(20, 13, rng, 0.8);
+  OcpQpSolution<12, 4> sol(qp);
+  RiccatiIpmWorkspace<12, 4> ws(qp);
+  RiccatiIpmOptions opt;
+  opt.kernel = QpKernel::kAvx2;
+  const RiccatiIpm<12, 4> solver(opt);
+  ASSERT_TRUE(solver.solve(qp, &sol, &ws));
+  const testing::AllocationCounter counter;
+  const OcpQpResult res = solver.solve(qp, &sol, &ws);
+  EXPECT_EQ(counter.count(), 0);
+  EXPECT_EQ(res.status, Status::kOk);
 }
 
 }  // namespace

@@ -17,8 +17,34 @@ Check RiccatiIpmOptions::validate() const {
   if (!std::isfinite(warm_start_floor) || warm_start_floor <= 0.0)
     return bad("warm_start_floor must be finite and > 0");
   if (std::isnan(time_budget_s)) return bad("time_budget_s must not be NaN");
+  if (Check c = detail::checkQpKernel(kernel, detail::cpuHasAvx2Fma()); !c) return c;
   return ok();
 }
+
+namespace detail {
+
+Check checkQpKernel(QpKernel kernel, bool cpu_has_avx2_fma) {
+  auto bad = [](const char* m) { return Check(Error(Status::kInvalidArgument, std::string("RiccatiIpmOptions: ") + m)); };
+  if (kernel != QpKernel::kPortable && kernel != QpKernel::kAuto && kernel != QpKernel::kAvx2)
+    return bad("kernel must be kPortable, kAuto or kAvx2");
+  if (kernel == QpKernel::kAvx2 && !cpu_has_avx2_fma)
+    return bad("kernel kAvx2 needs a CPU with AVX2 and FMA (and an x86-64 GCC/Clang build)");
+  return ok();
+}
+
+QpKernel resolveQpKernel(QpKernel kernel, bool cpu_has_avx2_fma) {
+  return kernel != QpKernel::kPortable && cpu_has_avx2_fma ? QpKernel::kAvx2 : QpKernel::kPortable;
+}
+
+bool cpuHasAvx2Fma() {
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+  return riccatiStageAvx2Compiled() && __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+#else
+  return false;
+#endif
+}
+
+}  // namespace detail
 
 RiccatiIpmOptions RiccatiIpmOptions::precise() {
   RiccatiIpmOptions o;

@@ -9,6 +9,7 @@
 #include "kinojgm/core/timing.hpp"
 #include "kinojgm/mpc/riccati_ipm.hpp"
 #include "kinojgm/mpc/riccati_ipm_kernels.hpp"
+#include "kinojgm/mpc/riccati_stage_avx2.hpp"
 
 namespace kinojgm {
 
@@ -43,6 +44,21 @@ Check RiccatiIpm<NX, NU>::setOptions(const RiccatiIpmOptions& options) {
   Check c = options.validate();
   if (c) options_ = options;
   return c;
+}
+
+namespace detail {
+
+/// True when RiccatiIpm<NX, NU> runs the AVX2 kernel for `kernel` on this CPU.
+template <int NX, int NU>
+bool runsAvx2Kernel(QpKernel kernel) {
+  return NX == 12 && NU == 4 && resolveQpKernel(kernel, cpuHasAvx2Fma()) == QpKernel::kAvx2;
+}
+
+}  // namespace detail
+
+template <int NX, int NU>
+QpKernel RiccatiIpm<NX, NU>::kernel() const {
+  return detail::runsAvx2Kernel<NX, NU>(options_.kernel) ? QpKernel::kAvx2 : QpKernel::kPortable;
 }
 
 namespace detail {
@@ -101,7 +117,7 @@ class RiccatiIpmRun {
   using MatXU = Eigen::Matrix<double, NX, NU>;
 
   RiccatiIpmRun(const Qp& qp, Solution& sol, std::vector<Work>& ws, const RiccatiIpmOptions& opt)
-      : qp_(qp), sol_(sol), ws_(ws), opt_(opt), N_(qp.horizon()) {}
+      : qp_(qp), sol_(sol), ws_(ws), opt_(opt), N_(qp.horizon()), avx2_(runsAvx2Kernel<NX, NU>(opt.kernel)) {}
 
   /// Starting point: inputs (warm or zero), states simulated, slacks and multipliers
   /// lifted to the interior. Also counts the inequalities.
@@ -315,7 +331,43 @@ class RiccatiIpmRun {
   /// so it is positive definite by construction, and each P_k is carried as the
   /// Cholesky factor of its Schur complement. False only for non-finite data or an R
   /// that is not positive definite.
-  bool factorise(double reg) { return opt_.fused_factorisation ? factoriseFused(reg) : factoriseReference(reg); }
+  bool factorise(double reg) {
+    if (avx2_) return factoriseAvx2(reg);
+    return opt_.fused_factorisation ? factoriseFused(reg) : factoriseReference(reg);
+  }
+
+  /// factorise() with the AVX2+FMA stage kernel (detail::riccatiStage12x4Avx2, the
+  /// math of factoriseFused()): the same factors as factoriseReference() up to
+  /// rounding. Dimensions other than <12, 4>, or a CPU without AVX2 and FMA, run
+  /// factoriseReference() instead.
+  bool factoriseAvx2(double reg) {
+    if constexpr (NX == 12 && NU == 4) {
+      if (!cpuHasAvx2Fma()) return factoriseReference(reg);
+      {
+        const auto& st = qp_.stage(N_);
+        Work& w = ws_[N_];
+        MatXX M = st.Q;
+        addSoftHessian(N_, st, &w, &M);
+        if (!semiCholesky(M, &w.L, kTinyPivot)) return false;
+      }
+      for (int k = N_ - 1; k >= 0; --k) {
+        const auto& st = qp_.stage(k);
+        Work& w = ws_[k];
+        w.d_lb = sol_.lam_lbu[k].cwiseQuotient(w.t_lb).cwiseProduct(w.mlb);
+        w.d_ub = sol_.lam_ubu[k].cwiseQuotient(w.t_ub).cwiseProduct(w.mub);
+        const VecU du = w.d_lb + w.d_ub + VecU::Constant(reg);
+        // x_0 is fixed: stage 0 needs no Q block (the kernel does not read it).
+        MatXX Qs = st.Q;
+        if (k > 0) addSoftHessian(k, st, &w, &Qs);
+        if (!riccatiStage12x4Avx2(ws_[k + 1].L.data(), st.B.data(), st.A.data(), st.R.data(), st.S.data(), Qs.data(),
+                                  du.data(), k > 0, kTinyPivot, w.LuuInv.data(), w.Lxu.data(), w.L.data()))
+          return false;
+      }
+      return true;
+    } else {
+      return factoriseReference(reg);
+    }
+  }
 
   /// factorise() with the fused fixed-size kernel (detail::fusedRiccatiStage): the
   /// same factors as factoriseReference() up to rounding.
@@ -640,6 +692,7 @@ class RiccatiIpmRun {
   std::vector<Work>& ws_;
   const RiccatiIpmOptions& opt_;
   const int N_;
+  const bool avx2_;  ///< factorise() runs factoriseAvx2().
   static constexpr double kTinyPivot = 1e-13;
   int m_{0};
   double scale_{1.0};

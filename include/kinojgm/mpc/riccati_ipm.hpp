@@ -14,6 +14,7 @@
 /// terms. The workspace is caller-owned and sized once; solve() never allocates.
 
 #include <Eigen/Core>
+#include <cstdint>
 #include <stdexcept>
 #include <vector>
 
@@ -21,6 +22,16 @@
 #include "kinojgm/mpc/ocp_qp.hpp"
 
 namespace kinojgm {
+
+/// Which build of RiccatiIpm's per-stage factorisation runs: a speed choice only, the
+/// factors agree to rounding (tests/mpc_qp_test.cpp measures it). Only the MPC's
+/// dimensions, RiccatiIpm<12, 4>, have the AVX2 kernel; every other instantiation runs
+/// the portable one whatever this says.
+enum class QpKernel : std::uint8_t {
+  kPortable,  ///< Baseline x86-64 code (Eigen lazy products, or fused_factorisation's kernel).
+  kAuto,      ///< The AVX2+FMA kernel when the CPU has AVX2 and FMA (checked at run time), else portable.
+  kAvx2,      ///< The AVX2+FMA kernel; validate() rejects it on a CPU (or build) without AVX2 and FMA.
+};
 
 /// Options of RiccatiIpm. The primal tolerances (tol_eq, tol_ineq) are absolute, in the
 /// units of the states and constraints; the dual ones (tol_stat, tol_comp) are relative
@@ -49,8 +60,13 @@ struct RiccatiIpmOptions {
   /// that is still about 1.8x slower per stage (docs/BENCHMARKS.md, "Hot kernels").
   /// Both give the same factors up to rounding (tests/mpc_qp_test.cpp).
   bool fused_factorisation{false};
+  /// Build of the per-stage factorisation (detail::riccatiStage12x4Avx2 for kAvx2):
+  /// portable by default, so that results stay those of the baseline code; when the
+  /// AVX2 kernel runs, fused_factorisation is not used.
+  QpKernel kernel{QpKernel::kPortable};
 
-  /// Ok, or kInvalidArgument naming the first invalid field.
+  /// Ok, or kInvalidArgument naming the first invalid field (kernel kAvx2 on a CPU or
+  /// build without AVX2 and FMA is one).
   Check validate() const;
 
   /// Tight tolerances (1e-10) and a larger iteration limit: for tests and offline use.
@@ -58,6 +74,13 @@ struct RiccatiIpmOptions {
 };
 
 namespace detail {
+/// RiccatiIpmOptions::validate()'s rule for `kernel`, given whether the CPU has AVX2
+/// and FMA (the seam that lets tests check the rule on any CPU): kAvx2 needs them.
+Check checkQpKernel(QpKernel kernel, bool cpu_has_avx2_fma);
+/// The kernel that runs for `kernel`: kAvx2 when it is kAuto or kAvx2 and the CPU has
+/// AVX2 and FMA, else kPortable.
+QpKernel resolveQpKernel(QpKernel kernel, bool cpu_has_avx2_fma);
+
 /// Per-stage workspace of RiccatiIpm (fixed-size parts; soft rows use pre-sized
 /// dynamic vectors of the stage's capacity).
 template <int NX, int NU>
@@ -137,6 +160,9 @@ class RiccatiIpm {
   explicit RiccatiIpm(const RiccatiIpmOptions& options = RiccatiIpmOptions{});
 
   const RiccatiIpmOptions& options() const { return options_; }
+  /// The factorisation kernel solve() runs (kPortable or kAvx2): options().kernel
+  /// resolved on this CPU, kPortable for dimensions other than <12, 4>.
+  QpKernel kernel() const;
   /// Replaces the options; kInvalidArgument (nothing changed) if they are invalid.
   Check setOptions(const RiccatiIpmOptions& options);
 

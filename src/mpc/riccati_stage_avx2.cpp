@@ -1,0 +1,242 @@
+// The AVX2+FMA per-stage Riccati factorisation (see kinojgm/mpc/riccati_stage_avx2.hpp).
+// This file alone of the MPC is compiled with -mavx2 -mfma (top-level CMakeLists.txt)
+// and is entered only after cpuHasAvx2Fma(). It deliberately includes neither Eigen
+// nor standard-library headers with inline templates: an inline function instantiated
+// here would carry AVX2 code and the linker could pick it for callers on CPUs without
+// AVX2. Every helper has internal linkage.
+#include "kinojgm/mpc/riccati_stage_avx2.hpp"
+
+#if defined(__x86_64__) && defined(__AVX2__) && defined(__FMA__)
+#include <immintrin.h>
+
+// Complete unrolling of the fixed-size loops (GCC and Clang both read this pragma).
+#define KINOJGM_UNROLL _Pragma("GCC unroll 16")
+
+namespace kinojgm {
+namespace detail {
+namespace {
+
+constexpr int kNx = 12;
+constexpr int kNu = 4;
+constexpr int kNz = kNx + kNu;  // rows of [B A]' and of the stage matrix G
+
+// The columns of G (16 x 16) and of the work arrays are 4 blocks of 4 rows: one
+// register each. Local arrays are 32-byte aligned; caller arrays are not assumed to be.
+inline __m256d loadA(const double* p) { return _mm256_load_pd(p); }
+inline __m256d loadU(const double* p) { return _mm256_loadu_pd(p); }
+inline void storeA(double* p, __m256d v) { _mm256_store_pd(p, v); }
+
+/// Transposes the 4 x 4 block whose columns are r0..r3 into o0..o3 (o_i = row i).
+inline void transpose4(__m256d r0, __m256d r1, __m256d r2, __m256d r3, __m256d* o0, __m256d* o1, __m256d* o2,
+                       __m256d* o3) {
+  const __m256d t0 = _mm256_unpacklo_pd(r0, r1);  // r0[0] r1[0] r0[2] r1[2]
+  const __m256d t1 = _mm256_unpackhi_pd(r0, r1);  // r0[1] r1[1] r0[3] r1[3]
+  const __m256d t2 = _mm256_unpacklo_pd(r2, r3);
+  const __m256d t3 = _mm256_unpackhi_pd(r2, r3);
+  *o0 = _mm256_permute2f128_pd(t0, t2, 0x20);
+  *o1 = _mm256_permute2f128_pd(t1, t3, 0x20);
+  *o2 = _mm256_permute2f128_pd(t0, t2, 0x31);
+  *o3 = _mm256_permute2f128_pd(t1, t3, 0x31);
+}
+
+inline double sqrtScalar(double d) { return _mm_cvtsd_f64(_mm_sqrt_sd(_mm_setzero_pd(), _mm_set_sd(d))); }
+inline double absScalar(double d) { return d < 0.0 ? -d : d; }
+
+/// riccatiStage12x4Avx2 for n = 16 (the whole stage) or n = 4 (the input block only,
+/// stage 0): every loop bound a constant, so that the loops unroll completely.
+template <int n>
+bool stage(const double* L1, const double* B, const double* A, const double* R, const double* S, const double* Qs,
+           const double* du, double tiny, double* LuuInv, double* Lxu, double* L) {
+  constexpr bool need_x = n == kNz;
+  constexpr int nb = n / 4;
+
+  // bat = [B A]' (16 x 12): bat(:, j) = row j of [B A].
+  alignas(32) double bat[kNz * kNx];
+  KINOJGM_UNROLL
+  for (int rb = 0; rb < kNx / 4; ++rb) {
+    KINOJGM_UNROLL
+    for (int cb = 0; cb < nb; ++cb) {
+      const double* src = cb == 0 ? B : A + kNx * 4 * (cb - 1);  // columns 4cb..4cb+3 of [B A]
+      __m256d o0, o1, o2, o3;
+      transpose4(loadU(src + 4 * rb), loadU(src + kNx + 4 * rb), loadU(src + 2 * kNx + 4 * rb),
+                 loadU(src + 3 * kNx + 4 * rb), &o0, &o1, &o2, &o3);
+      double* dst = bat + kNz * 4 * rb + 4 * cb;
+      storeA(dst, o0);
+      storeA(dst + kNz, o1);
+      storeA(dst + 2 * kNz, o2);
+      storeA(dst + 3 * kNz, o3);
+    }
+  }
+
+  // wt = W' = [B A]' L1 (16 x 12): column c = sum_{j >= c} L1(j, c) bat(:, j), over
+  // L1's lower triangle only. Two columns at a time share the loads of bat.
+  alignas(32) double wt[kNz * kNx];
+  KINOJGM_UNROLL
+  for (int c = 0; c < kNx; c += 2) {
+    __m256d a0[4], a1[4];
+    const __m256d l00 = _mm256_set1_pd(L1[c + kNx * c]);
+    KINOJGM_UNROLL
+    for (int r = 0; r < nb; ++r) {
+      a0[r] = _mm256_mul_pd(loadA(bat + kNz * c + 4 * r), l00);
+      a1[r] = _mm256_setzero_pd();
+    }
+    KINOJGM_UNROLL
+    for (int j = c + 1; j < kNx; ++j) {
+      const __m256d l0 = _mm256_set1_pd(L1[j + kNx * c]);
+      const __m256d l1 = _mm256_set1_pd(L1[j + kNx * (c + 1)]);
+      KINOJGM_UNROLL
+      for (int r = 0; r < nb; ++r) {
+        const __m256d v = loadA(bat + kNz * j + 4 * r);
+        a0[r] = _mm256_fmadd_pd(v, l0, a0[r]);
+        a1[r] = _mm256_fmadd_pd(v, l1, a1[r]);
+      }
+    }
+    KINOJGM_UNROLL
+    for (int r = 0; r < nb; ++r) {
+      storeA(wt + kNz * c + 4 * r, a0[r]);
+      storeA(wt + kNz * (c + 1) + 4 * r, a1[r]);
+    }
+  }
+
+  // S' (12 x 4), for the lower-left block of H.
+  alignas(32) double st[kNx * kNu];
+  if (need_x) {
+    KINOJGM_UNROLL
+    for (int q = 0; q < kNx / 4; ++q) {
+      __m256d o0, o1, o2, o3;
+      const double* src = S + kNu * 4 * q;  // columns 4q..4q+3 of S
+      transpose4(loadU(src), loadU(src + kNu), loadU(src + 2 * kNu), loadU(src + 3 * kNu), &o0, &o1, &o2, &o3);
+      storeA(st + 4 * q, o0);
+      storeA(st + kNx + 4 * q, o1);
+      storeA(st + 2 * kNx + 4 * q, o2);
+      storeA(st + 3 * kNx + 4 * q, o3);
+    }
+  }
+
+  // Lower part of G = H + W'W, H = [R + diag(du), S; S', Qs]: column b gets
+  // sum_i wt(b, i) wt(:, i), by whole row blocks from the one holding b (the entries
+  // above the diagonal in that block are formed too and never read).
+  alignas(32) double g[kNz * kNz];
+  KINOJGM_UNROLL
+  for (int b = 0; b < n; ++b) {
+    const int r0 = b / 4;
+    __m256d acc[4];
+    KINOJGM_UNROLL
+    for (int r = r0; r < nb; ++r) {
+      if (b < kNu)
+        acc[r] = r == 0 ? loadU(R + kNu * b) : loadA(st + kNx * b + 4 * (r - 1));
+      else
+        acc[r] = loadU(Qs + kNx * (b - kNu) + 4 * (r - 1));
+    }
+    KINOJGM_UNROLL
+    for (int i = 0; i < kNx; ++i) {
+      const __m256d f = _mm256_set1_pd(wt[b + kNz * i]);
+      KINOJGM_UNROLL
+      for (int r = r0; r < nb; ++r) acc[r] = _mm256_fmadd_pd(loadA(wt + kNz * i + 4 * r), f, acc[r]);
+    }
+    KINOJGM_UNROLL
+    for (int r = r0; r < nb; ++r) storeA(g + kNz * b + 4 * r, acc[r]);
+    if (b < kNu) g[b + kNz * b] += du[b];
+  }
+
+  // Right-looking Cholesky of G in place (as detail::lowerCholeskyInPlace with
+  // strict = NU): the first NU pivots must be positive, a later one below tiny *
+  // max(1, |s_j|) (s = the Schur complement's diagonal) gives a zero column. One
+  // finiteness check of the sum of the pivots at the end.
+  double s[kNz] = {};
+  double pivots = 0.0;
+  KINOJGM_UNROLL
+  for (int j = 0; j < n; ++j) {
+    if (j == kNu)
+      KINOJGM_UNROLL
+      for (int a = kNu; a < n; ++a) s[a] = g[a + kNz * a];
+    double* cj = g + kNz * j;
+    const double d = cj[j];
+    pivots += d;
+    if (j < kNu) {
+      if (!(d > 0.0)) return false;
+    } else if (d <= tiny * (absScalar(s[j]) > 1.0 ? absScalar(s[j]) : 1.0)) {
+      KINOJGM_UNROLL
+      for (int i = j; i < n; ++i) cj[i] = 0.0;
+      continue;
+    }
+    // sqrt(d) and 1 / d are independent, so their latencies overlap.
+    const double l = sqrtScalar(d);
+    const double inv = l * (1.0 / d);
+    const __m256d vinv = _mm256_set1_pd(inv);
+    KINOJGM_UNROLL
+    for (int r = (j + 1) / 4; r < nb; ++r) storeA(cj + 4 * r, _mm256_mul_pd(loadA(cj + 4 * r), vinv));
+    cj[j] = l;
+    KINOJGM_UNROLL
+    for (int b = j + 1; b < n; ++b) {
+      double* cb = g + kNz * b;
+      const __m256d f = _mm256_set1_pd(cj[b]);
+      KINOJGM_UNROLL
+      for (int r = b / 4; r < nb; ++r) storeA(cb + 4 * r, _mm256_fnmadd_pd(loadA(cj + 4 * r), f, loadA(cb + 4 * r)));
+    }
+  }
+  if (!(pivots - pivots == 0.0)) return false;  // a pivot was NaN or infinite
+
+  // Luu^-1 by forward substitution, column by column (as fusedRiccatiStage).
+  KINOJGM_UNROLL
+  for (int j = 0; j < kNu; ++j) {
+    KINOJGM_UNROLL
+    for (int i = 0; i < j; ++i) LuuInv[i + kNu * j] = 0.0;
+    LuuInv[j + kNu * j] = 1.0 / g[j + kNz * j];
+    KINOJGM_UNROLL
+    for (int i = j + 1; i < kNu; ++i) {
+      double v = 0.0;
+      KINOJGM_UNROLL
+      for (int k = j; k < i; ++k) v -= g[i + kNz * k] * LuuInv[k + kNu * j];
+      LuuInv[i + kNu * j] = v / g[i + kNz * i];
+    }
+  }
+  if (!need_x) return true;
+  KINOJGM_UNROLL
+  for (int m = 0; m < kNu; ++m)
+    KINOJGM_UNROLL
+    for (int r = 0; r < kNx / 4; ++r) _mm256_storeu_pd(Lxu + kNx * m + 4 * r, loadA(g + kNz * m + kNu + 4 * r));
+  // L: the lower-right block with its strictly upper part zeroed.
+  KINOJGM_UNROLL
+  for (int c = 0; c < kNx; ++c) {
+    const double* src = g + kNz * (kNu + c) + kNu;
+    double* dst = L + kNx * c;
+    KINOJGM_UNROLL
+    for (int i = 0; i < c; ++i) dst[i] = 0.0;
+    KINOJGM_UNROLL
+    for (int i = c; i < kNx; ++i) dst[i] = src[i];
+  }
+  return true;
+}
+
+}  // namespace
+
+bool riccatiStageAvx2Compiled() { return true; }
+
+bool riccatiStage12x4Avx2(const double* L1, const double* B, const double* A, const double* R, const double* S,
+                          const double* Qs, const double* du, bool need_x, double tiny, double* LuuInv,
+                          double* Lxu, double* L) {
+  // Stage 0 (x fixed) needs only the input block: the first row block of everything.
+  return need_x ? stage<kNz>(L1, B, A, R, S, Qs, du, tiny, LuuInv, Lxu, L)
+                : stage<kNu>(L1, B, A, R, S, Qs, du, tiny, LuuInv, Lxu, L);
+}
+
+}  // namespace detail
+}  // namespace kinojgm
+
+#else  // not x86-64 with AVX2 and FMA: never dispatched to (cpuHasAvx2Fma() is false)
+
+namespace kinojgm {
+namespace detail {
+
+bool riccatiStageAvx2Compiled() { return false; }
+
+bool riccatiStage12x4Avx2(const double*, const double*, const double*, const double*, const double*,
+                          const double*, const double*, bool, double, double*, double*, double*) {
+  return false;
+}
+
+}  // namespace detail
+}  // namespace kinojgm
+
+#endif
