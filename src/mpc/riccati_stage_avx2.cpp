@@ -39,7 +39,25 @@ inline void transpose4(__m256d r0, __m256d r1, __m256d r2, __m256d r3, __m256d* 
   *o3 = _mm256_permute2f128_pd(t1, t3, 0x31);
 }
 
-inline double sqrtScalar(double d) { return _mm_cvtsd_f64(_mm_sqrt_sd(_mm_setzero_pd(), _mm_set_sd(d))); }
+/// Lane c of v in every lane (c a constant after unrolling).
+inline __m256d lane(__m256d v, int c) {
+  switch (c) {
+    case 0: return _mm256_permute4x64_pd(v, 0x00);
+    case 1: return _mm256_permute4x64_pd(v, 0x55);
+    case 2: return _mm256_permute4x64_pd(v, 0xAA);
+    default: return _mm256_permute4x64_pd(v, 0xFF);
+  }
+}
+
+/// v with lane c replaced by that of w.
+inline __m256d blendLane(__m256d v, __m256d w, int c) {
+  switch (c) {
+    case 0: return _mm256_blend_pd(v, w, 0x1);
+    case 1: return _mm256_blend_pd(v, w, 0x2);
+    case 2: return _mm256_blend_pd(v, w, 0x4);
+    default: return _mm256_blend_pd(v, w, 0x8);
+  }
+}
 inline double absScalar(double d) { return d < 0.0 ? -d : d; }
 
 /// riccatiStage12x4Avx2 for n = 16 (the whole stage) or n = 4 (the input block only,
@@ -139,40 +157,79 @@ bool stage(const double* L1, const double* B, const double* A, const double* R, 
     if (b < kNu) g[b + kNz * b] += du[b];
   }
 
-  // Right-looking Cholesky of G in place (as detail::lowerCholeskyInPlace with
-  // strict = NU): the first NU pivots must be positive, a later one below tiny *
-  // max(1, |s_j|) (s = the Schur complement's diagonal) gives a zero column. One
-  // finiteness check of the sum of the pivots at the end.
-  double s[kNz] = {};
+  // Cholesky of G in place by 4-column blocks, left-looking (the same factor as
+  // detail::lowerCholeskyInPlace with strict = NU, in another summation order): the
+  // first NU pivots must be positive, a later one below tiny * max(1, |s_j|) (s = the
+  // Schur complement's diagonal, after the input columns) gives a zero column; one
+  // finiteness check of the sum of the pivots at the end. The diagonal block of the
+  // current block column stays in registers, so that the chain from one pivot to the
+  // next (the latency that bounds this factorisation) never goes through memory.
+  alignas(32) double s[kNz] = {};
+  bool zero[kNz] = {};
   double pivots = 0.0;
   KINOJGM_UNROLL
-  for (int j = 0; j < n; ++j) {
-    if (j == kNu)
+  for (int K = 0; K < nb; ++K) {
+    const int k0 = 4 * K;
+    // (a) The diagonal block minus the finished columns' contributions.
+    __m256d D[4];
+    KINOJGM_UNROLL
+    for (int c = 0; c < 4; ++c) D[c] = loadA(g + kNz * (k0 + c) + k0);
+    KINOJGM_UNROLL
+    for (int m = 0; m < k0; ++m) {
+      const __m256d lm = loadA(g + kNz * m + k0);  // L(k0..k0+3, m)
       KINOJGM_UNROLL
-      for (int a = kNu; a < n; ++a) s[a] = g[a + kNz * a];
-    double* cj = g + kNz * j;
-    const double d = cj[j];
-    pivots += d;
-    if (j < kNu) {
-      if (!(d > 0.0)) return false;
-    } else if (d <= tiny * (absScalar(s[j]) > 1.0 ? absScalar(s[j]) : 1.0)) {
-      KINOJGM_UNROLL
-      for (int i = j; i < n; ++i) cj[i] = 0.0;
-      continue;
+      for (int c = 0; c < 4; ++c) D[c] = _mm256_fnmadd_pd(lm, lane(lm, c), D[c]);
+      if (m == kNu - 1) {
+        // The Schur complement's diagonal (for the zero-pivot test).
+        storeA(s + k0, _mm256_blend_pd(_mm256_blend_pd(D[0], D[1], 0x2), _mm256_blend_pd(D[2], D[3], 0x8), 0xC));
+      }
     }
-    // sqrt(d) and 1 / d are independent, so their latencies overlap.
-    const double l = sqrtScalar(d);
-    const double inv = l * (1.0 / d);
-    const __m256d vinv = _mm256_set1_pd(inv);
+    // (b) Factor it in registers.
+    __m256d inv[4];
     KINOJGM_UNROLL
-    for (int r = (j + 1) / 4; r < nb; ++r) storeA(cj + 4 * r, _mm256_mul_pd(loadA(cj + 4 * r), vinv));
-    cj[j] = l;
-    KINOJGM_UNROLL
-    for (int b = j + 1; b < n; ++b) {
-      double* cb = g + kNz * b;
-      const __m256d f = _mm256_set1_pd(cj[b]);
+    for (int c = 0; c < 4; ++c) {
       KINOJGM_UNROLL
-      for (int r = b / 4; r < nb; ++r) storeA(cb + 4 * r, _mm256_fnmadd_pd(loadA(cj + 4 * r), f, loadA(cb + 4 * r)));
+      for (int p = 0; p < c; ++p) D[c] = _mm256_fnmadd_pd(D[p], lane(D[p], c), D[c]);
+      const __m256d dv = lane(D[c], c);
+      const double d = _mm256_cvtsd_f64(dv);
+      const int j = k0 + c;
+      pivots += d;
+      if (j < kNu) {
+        if (!(d > 0.0)) return false;
+      } else if (d <= tiny * (absScalar(s[j]) > 1.0 ? absScalar(s[j]) : 1.0)) {
+        zero[j] = true;
+        D[c] = _mm256_setzero_pd();
+        inv[c] = _mm256_setzero_pd();
+        continue;
+      }
+      // sqrt(d) and 1 / d are independent, so their latencies overlap.
+      const __m256d lv = _mm256_sqrt_pd(dv);
+      inv[c] = _mm256_mul_pd(lv, _mm256_div_pd(_mm256_set1_pd(1.0), dv));
+      D[c] = blendLane(_mm256_mul_pd(D[c], inv[c]), lv, c);
+    }
+    KINOJGM_UNROLL
+    for (int c = 0; c < 4; ++c) storeA(g + kNz * (k0 + c) + k0, D[c]);
+    // (c) The block rows below: minus the finished columns, then the triangular
+    // solve with the diagonal block.
+    KINOJGM_UNROLL
+    for (int I = K + 1; I < nb; ++I) {
+      __m256d P[4];
+      KINOJGM_UNROLL
+      for (int c = 0; c < 4; ++c) P[c] = loadA(g + kNz * (k0 + c) + 4 * I);
+      KINOJGM_UNROLL
+      for (int m = 0; m < k0; ++m) {
+        const __m256d lm = loadA(g + kNz * m + 4 * I);
+        const __m256d lk = loadA(g + kNz * m + k0);  // L(k0..k0+3, m)
+        KINOJGM_UNROLL
+        for (int c = 0; c < 4; ++c) P[c] = _mm256_fnmadd_pd(lm, lane(lk, c), P[c]);
+      }
+      KINOJGM_UNROLL
+      for (int c = 0; c < 4; ++c) {
+        KINOJGM_UNROLL
+        for (int p = 0; p < c; ++p) P[c] = _mm256_fnmadd_pd(P[p], lane(D[p], c), P[c]);
+        P[c] = zero[k0 + c] ? _mm256_setzero_pd() : _mm256_mul_pd(P[c], inv[c]);
+        storeA(g + kNz * (k0 + c) + 4 * I, P[c]);
+      }
     }
   }
   if (!(pivots - pivots == 0.0)) return false;  // a pivot was NaN or infinite
