@@ -170,6 +170,7 @@ void eachField(F&& f, O&... o) {
   KF(mpc.qp.warm_start_floor);
   KF(mpc.qp.time_budget_s);
   KF(mpc.qp.fused_factorisation);
+  KF(mpc.qp.kernel);
   KF(mpc.qp_warm_start);
   KF(mpc.sqp_max_iterations);
   KF(mpc.sqp_tol_stat);
@@ -335,6 +336,8 @@ struct Randomiser {
   }
   // kAvx2 is left out: validate() refuses it on a CPU without AVX2.
   void operator()(const char*, RayKernel& e) { e = pick({RayKernel::kAuto, RayKernel::kScalar}); }
+  // kAvx2 is left out for the same reason.
+  void operator()(const char*, QpKernel& e) { e = pick({QpKernel::kPortable, QpKernel::kAuto}); }
   void operator()(const char*, LimitNorm& e) { e = pick({LimitNorm::kEuclidean, LimitNorm::kPerAxis}); }
   void operator()(const char*, CorridorMethod& e) { e = CorridorMethod::kLiu; }
   void operator()(const char*, ResidualFrame& e) { e = pick({ResidualFrame::kBody, ResidualFrame::kWorld}); }

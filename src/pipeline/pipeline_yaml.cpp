@@ -111,6 +111,8 @@ KINOJGM_ENUM_TABLE(InflationStencil, {InflationStencil::kVoxelGap, "voxel_gap"},
                    {InflationStencil::kCentreDistance, "centre_distance"});
 KINOJGM_ENUM_TABLE(RayKernel, {RayKernel::kAuto, "auto"}, {RayKernel::kScalar, "scalar"},
                    {RayKernel::kAvx2, "avx2"});
+KINOJGM_ENUM_TABLE(QpKernel, {QpKernel::kPortable, "portable"}, {QpKernel::kAuto, "auto"},
+                   {QpKernel::kAvx2, "avx2"});
 KINOJGM_ENUM_TABLE(LimitNorm, {LimitNorm::kEuclidean, "euclidean"}, {LimitNorm::kPerAxis, "per_axis"});
 KINOJGM_ENUM_TABLE(RotorLayout, {RotorLayout::kX, "x"}, {RotorLayout::kPlus, "plus"});
 KINOJGM_ENUM_TABLE(SensorModel, {SensorModel::kPinhole, "pinhole"}, {SensorModel::kSpherical, "spherical"});
@@ -278,6 +280,7 @@ void describe(V& v, RiccatiIpmOptions& p) {
   v("warm_start_floor", p.warm_start_floor);
   v("time_budget_s", p.time_budget_s);
   v("fused_factorisation", p.fused_factorisation);
+  v("kernel", p.kernel);
 }
 
 template <class V>

@@ -150,6 +150,7 @@ mpc:
     warm_start_floor: 0.001
     time_budget_s: 0.0
     fused_factorisation: false
+    kernel: portable
   qp_warm_start: false
   sqp_max_iterations: 100
   sqp_tol_stat: 1.0e-06
