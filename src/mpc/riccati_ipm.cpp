@@ -24,7 +24,9 @@ Check RiccatiIpmOptions::validate() const {
 namespace detail {
 
 Check checkQpKernel(QpKernel kernel, bool cpu_has_avx2_fma) {
-  auto bad = [](const char* m) { return Check(Error(Status::kInvalidArgument, std::string("RiccatiIpmOptions: ") + m)); };
+  auto bad = [](const char* m) {
+    return Check(Error(Status::kInvalidArgument, std::string("RiccatiIpmOptions: ") + m));
+  };
   if (kernel != QpKernel::kPortable && kernel != QpKernel::kAuto && kernel != QpKernel::kAvx2)
     return bad("kernel must be kPortable, kAuto or kAvx2");
   if (kernel == QpKernel::kAvx2 && !cpu_has_avx2_fma)
