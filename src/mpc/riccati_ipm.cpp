@@ -40,7 +40,13 @@ QpKernel resolveQpKernel(QpKernel kernel, bool cpu_has_avx2_fma) {
 
 bool cpuHasAvx2Fma() {
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
-  return riccatiStageAvx2Compiled() && __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+  // Evaluated once; __builtin_cpu_init() makes the answer right even when the first
+  // call comes from a static initialiser that runs before libgcc's own.
+  static const bool has = [] {
+    __builtin_cpu_init();
+    return riccatiStageAvx2Compiled() && __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+  }();
+  return has;
 #else
   return false;
 #endif
