@@ -1185,6 +1185,29 @@ TEST(VoxelMapRayKernel, ScalarIsForcedByTheParamsAndAvx2IsValidExactlyWhenTheCpu
   EXPECT_FALSE(p.validate());
 }
 
+/// Appends n points seen from o that stress a ray walk: clutter near and beyond the
+/// window (60 %), points on the 0.1 m voxel grid's faces, edges and corners (30 %),
+/// zero-length rays (5 %), non-finite (2 %) and huge (3 %) points.
+void addAdversarialPoints(Rng& rng, const Vec3& o, const Aabb& w, int n, PointCloud* pts) {
+  for (int k = 0; k < n; ++k) {
+    const double u = rng.uniform();
+    if (u < 0.6) {
+      pts->push_back(o + rng.uniformVec3(Vec3::Constant(-6.0), Vec3::Constant(6.0)));
+    } else if (u < 0.9) {
+      Vec3 g = rng.uniformVec3(w.min, w.max);
+      for (int i = 0; i < 3; ++i)
+        if (rng.uniform() < 0.7) g[i] = std::round(g[i] * 10.0) / 10.0;
+      pts->push_back(g);
+    } else if (u < 0.95) {
+      pts->push_back(o);
+    } else if (u < 0.97) {
+      pts->push_back(Vec3(kNaN, 0.0, 1.0));
+    } else {
+      pts->push_back(o + Vec3(1e300, -2.0, 0.5));
+    }
+  }
+}
+
 TEST(VoxelMapInsertThreads, ThreadedWalksBuildTheSameMapAndStatsAsOneThread) {
   // The scans of the kernel test below (forest, clutter, grid-aligned, zero-length,
   // non-finite and huge points, recentering), large enough to split: 96 x 64 depth
@@ -1220,23 +1243,7 @@ TEST(VoxelMapInsertThreads, ThreadedWalksBuildTheSameMapAndStatsAsOneThread) {
       const Vec3 o = rng.uniformVec3(w.min + Vec3::Constant(0.05), w.max - Vec3::Constant(0.05));
       ASSERT_TRUE(sensor.scan(world, o, Quat(Eigen::AngleAxisd(rng.uniform(-3.2, 3.2), Vec3::UnitZ())), &scan));
       PointCloud pts = scan.points_W;
-      for (int k = 0; k < 3000; ++k) {
-        const double u = rng.uniform();
-        if (u < 0.6) {
-          pts.push_back(o + rng.uniformVec3(Vec3::Constant(-6.0), Vec3::Constant(6.0)));
-        } else if (u < 0.9) {
-          Vec3 g = rng.uniformVec3(w.min, w.max);
-          for (int i = 0; i < 3; ++i)
-            if (rng.uniform() < 0.7) g[i] = std::round(g[i] * 10.0) / 10.0;
-          pts.push_back(g);
-        } else if (u < 0.95) {
-          pts.push_back(o);
-        } else if (u < 0.97) {
-          pts.push_back(Vec3(kNaN, 0.0, 1.0));
-        } else {
-          pts.push_back(o + Vec3(1e300, -2.0, 0.5));
-        }
-      }
+      addAdversarialPoints(rng, o, w, 3000, &pts);
       ASSERT_GE(pts.size(), 4u * 2048u);
       const auto r1 = one.insertPointCloud(o, pts);
       const auto r2 = two.insertPointCloud(o, pts);
@@ -1304,24 +1311,7 @@ TEST(VoxelMapRayKernel, Avx2AndScalarWalksBuildTheSameMapBitForBitOnRandomScans)
       ASSERT_TRUE(sensor.scan(world, o, Quat(Eigen::AngleAxisd(rng.uniform(-3.2, 3.2), Vec3::UnitZ())), &scan));
       pts = scan.points_W;
     }
-    for (int k = 0; k < 3000; ++k) {
-      const double u = rng.uniform();
-      if (u < 0.6) {
-        pts.push_back(o + rng.uniformVec3(Vec3::Constant(-6.0), Vec3::Constant(6.0)));  // clutter, far and near
-      } else if (u < 0.9) {
-        // On the voxel grid: faces, edges and corners.
-        Vec3 g = rng.uniformVec3(w.min, w.max);
-        for (int i = 0; i < 3; ++i)
-          if (rng.uniform() < 0.7) g[i] = std::round(g[i] * 10.0) / 10.0;
-        pts.push_back(g);
-      } else if (u < 0.95) {
-        pts.push_back(o);  // zero length
-      } else if (u < 0.97) {
-        pts.push_back(Vec3(kNaN, 0.0, 1.0));
-      } else {
-        pts.push_back(o + Vec3(1e300, -2.0, 0.5));
-      }
-    }
+    addAdversarialPoints(rng, o, w, 3000, &pts);
     const auto rs = scalar.insertPointCloud(o, pts);
     const auto ra = avx2.insertPointCloud(o, pts);
     ASSERT_TRUE(rs) << rs;

@@ -336,6 +336,25 @@ class RiccatiIpmRun {
     return opt_.fused_factorisation ? factoriseFused(reg) : factoriseReference(reg);
   }
 
+  /// The terminal stage's factor: L_N L_N' = Q_N plus its soft rows' Hessian (shared by
+  /// factoriseReference() and factoriseAvx2(); factoriseFused() uses its own Cholesky).
+  bool factoriseTerminal() {
+    const auto& st = qp_.stage(N_);
+    Work& w = ws_[N_];
+    MatXX M = st.Q;
+    addSoftHessian(N_, st, &w, &M);
+    return semiCholesky(M, &w.L, kTinyPivot);
+  }
+
+  /// Stage k's input-bound barrier terms (stored in its Work as d_lb, d_ub) plus the
+  /// regularisation: the diagonal every factorisation adds to R + B'PB.
+  VecU inputBarrier(int k, double reg) {
+    Work& w = ws_[k];
+    w.d_lb = sol_.lam_lbu[k].cwiseQuotient(w.t_lb).cwiseProduct(w.mlb);
+    w.d_ub = sol_.lam_ubu[k].cwiseQuotient(w.t_ub).cwiseProduct(w.mub);
+    return w.d_lb + w.d_ub + VecU::Constant(reg);
+  }
+
   /// factorise() with the AVX2+FMA stage kernel (detail::riccatiStage12x4Avx2, the
   /// math of factoriseFused()): the same factors as factoriseReference() up to
   /// rounding. Dimensions other than <12, 4>, or a CPU without AVX2 and FMA, run
@@ -343,19 +362,11 @@ class RiccatiIpmRun {
   bool factoriseAvx2(double reg) {
     if constexpr (NX == 12 && NU == 4) {
       if (!cpuHasAvx2Fma()) return factoriseReference(reg);
-      {
-        const auto& st = qp_.stage(N_);
-        Work& w = ws_[N_];
-        MatXX M = st.Q;
-        addSoftHessian(N_, st, &w, &M);
-        if (!semiCholesky(M, &w.L, kTinyPivot)) return false;
-      }
+      if (!factoriseTerminal()) return false;
       for (int k = N_ - 1; k >= 0; --k) {
         const auto& st = qp_.stage(k);
         Work& w = ws_[k];
-        w.d_lb = sol_.lam_lbu[k].cwiseQuotient(w.t_lb).cwiseProduct(w.mlb);
-        w.d_ub = sol_.lam_ubu[k].cwiseQuotient(w.t_ub).cwiseProduct(w.mub);
-        const VecU du = w.d_lb + w.d_ub + VecU::Constant(reg);
+        const VecU du = inputBarrier(k, reg);
         // x_0 is fixed: stage 0 needs no Q block (the kernel does not read it).
         MatXX Qs = st.Q;
         if (k > 0) addSoftHessian(k, st, &w, &Qs);
@@ -383,9 +394,7 @@ class RiccatiIpmRun {
     for (int k = N_ - 1; k >= 0; --k) {
       const auto& st = qp_.stage(k);
       Work& w = ws_[k];
-      w.d_lb = sol_.lam_lbu[k].cwiseQuotient(w.t_lb).cwiseProduct(w.mlb);
-      w.d_ub = sol_.lam_ubu[k].cwiseQuotient(w.t_ub).cwiseProduct(w.mub);
-      const VecU du = w.d_lb + w.d_ub + VecU::Constant(reg);
+      const VecU du = inputBarrier(k, reg);
       MatXX Qs = st.Q;  // x_0 is fixed: stage 0 needs no Q block
       if (k > 0) addSoftHessian(k, st, &w, &Qs);
       if (!fusedRiccatiStage<NX, NU>(ws_[k + 1].L, st.B, st.A, st.R, st.S, Qs, du, k > 0, kTinyPivot, &w.LuuInv,
@@ -399,24 +408,16 @@ class RiccatiIpmRun {
   /// also the reference of factoriseFused() in the tests
   /// (RiccatiIpmOptions::fused_factorisation = false).
   bool factoriseReference(double reg) {
-    {
-      const auto& st = qp_.stage(N_);
-      Work& w = ws_[N_];
-      MatXX M = st.Q;
-      addSoftHessian(N_, st, &w, &M);
-      if (!semiCholesky(M, &w.L, kTinyPivot)) return false;
-    }
+    if (!factoriseTerminal()) return false;
     for (int k = N_ - 1; k >= 0; --k) {
       const auto& st = qp_.stage(k);
       Work& w = ws_[k];
       const MatXX& L1 = ws_[k + 1].L;
-      w.d_lb = sol_.lam_lbu[k].cwiseQuotient(w.t_lb).cwiseProduct(w.mlb);
-      w.d_ub = sol_.lam_ubu[k].cwiseQuotient(w.t_ub).cwiseProduct(w.mub);
       MatXU LtB;
       LtB.noalias() = L1.transpose().lazyProduct(st.B);
       MatUU Ruu = st.R;
       Ruu.noalias() += LtB.transpose().lazyProduct(LtB);
-      Ruu.diagonal() += w.d_lb + w.d_ub + VecU::Constant(reg);
+      Ruu.diagonal() += inputBarrier(k, reg);
       MatUU Luu;
       if (!semiCholesky(Ruu, &Luu, 0.0) || !(Luu.diagonal().array() > 0.0).all()) return false;
       lowerInverse(Luu, &w.LuuInv);
