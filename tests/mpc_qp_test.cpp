@@ -467,7 +467,7 @@ TEST(RiccatiAvx2Kernel, FactorsEqualThePortableFactorsTo1e10OnRandomSpdStagesWit
         st.Q.col(11).setZero();
         st.A.col(11).setZero();
         st.S.col(11).setZero();
-        st.C.col(11).setZero();
+        if (st.C.rows() > 0) st.C.col(11).setZero();  // no soft rows: C has no rows (col() of it is UB)
       }
     }
     RiccatiIpmWorkspace<12, 4> ws_ref = c.ws;
