@@ -29,6 +29,7 @@
 /// - enums: their lower-case stable name (e.g. `planner: kino_rs`, `controller: nmpc`,
 ///   `disturbance: imu_filter`, `search.kino_rs.limit_norm: per_axis`,
 ///   `map.stencil: voxel_gap | centre_distance`, `map.ray_kernel: auto | scalar | avx2`,
+///   `mpc.qp.kernel: portable | auto | avx2`,
 ///   `corridor.method: liu`, `residual.frame: body | world`,
 ///   `residual.inputs: velocity | axis_velocity`, `residual.nominal.layout: x | plus`,
 ///   `residual.hyper.algorithm: lbfgs | slsqp | mma | tnewton | bobyqa | nelder_mead`,
