@@ -24,11 +24,14 @@ list(APPEND KINOJGM_FUZZ_SOURCES
      "${PROJECT_SOURCE_DIR}/src/map/ray_walk_avx2.cpp" "${PROJECT_SOURCE_DIR}/src/search/search_params.cpp"
      "${PROJECT_SOURCE_DIR}/src/search/grid_astar.cpp" "${PROJECT_SOURCE_DIR}/src/corridor/corridor_options.cpp"
      "${PROJECT_SOURCE_DIR}/src/mpc/mpc_options.cpp" "${PROJECT_SOURCE_DIR}/src/mpc/riccati_ipm.cpp"
+     "${PROJECT_SOURCE_DIR}/src/mpc/riccati_stage_avx2.cpp"
      "${PROJECT_SOURCE_DIR}/src/estimation/external_force_estimator_options.cpp"
      "${PROJECT_SOURCE_DIR}/src/world/depth_sensor.cpp" "${PROJECT_SOURCE_DIR}/src/world/obstacle_world.cpp")
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$")
   # As in the library (source properties do not cross directories).
   set_source_files_properties("${PROJECT_SOURCE_DIR}/src/map/ray_walk_avx2.cpp" PROPERTIES COMPILE_OPTIONS "-mavx2")
+  set_source_files_properties("${PROJECT_SOURCE_DIR}/src/mpc/riccati_stage_avx2.cpp"
+                              PROPERTIES COMPILE_OPTIONS "-mavx2;-mfma")
 endif()
 list(APPEND KINOJGM_FUZZ_SOURCES "${PROJECT_SOURCE_DIR}/src/io/flight_json.cpp"
      "${PROJECT_SOURCE_DIR}/src/io/flight_record.cpp" "${PROJECT_SOURCE_DIR}/src/io/atomic_file.cpp")
