@@ -95,6 +95,7 @@ void eachField(F&& f, O&... o) {
   KF(search.kino_jss.guide_margin);
   KF(search.kino_jss.escape_motions);
   KF(search.kino_jss.guide_max_cells);
+  KF(search.kino_jss.noise_cache_draws);
 
   KF(local.horizon);
   KF(local.window_margin);

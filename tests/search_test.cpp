@@ -480,6 +480,56 @@ void expectSameSeedSameRoute(const char* name) {
 TEST(KinoJss, SameSeedGivesTheIdenticalRoute) { expectSameSeedSameRoute<KinoJss<TestMap>>("KinoJss"); }
 TEST(KinoRs, SameSeedGivesTheIdenticalRoute) { expectSameSeedSameRoute<KinoRs<TestMap>>("KinoRs"); }
 
+// The noise cache only replays the stream's draws: routes and work must not depend on
+// its size. Reference: a fresh searcher per query whose cache holds every draw of these
+// searches (2^24), so it never runs the generator past the cache or resumes it. The
+// others reuse one searcher over all queries (an earlier search leaves the generator
+// ahead of a later one's position) with caches of 0 and 7 draws (the generator resumed
+// from its saved state at every restart, within and between searches) and 1000.
+TEST(KinoJss, TheNoiseCacheSizeChangesNoRouteOverRepeatedSearches) {
+  SearchParams sp;
+  sp.time_budget = 0.0;
+  sp.max_expansions = 20000;
+  std::vector<std::unique_ptr<KinoJss<TestMap>>> reused;
+  for (const std::size_t cache : {std::size_t{0}, std::size_t{7}, std::size_t{1000}}) {
+    SearchParams p = sp;
+    p.kino_jss.noise_cache_draws = cache;
+    reused.push_back(std::make_unique<KinoJss<TestMap>>(*forests().front().map, p));
+  }
+  int restarts = 0;
+  const std::vector<int> order{0, 1, 2, 3, 0, 2};  // the first query again after the others
+  for (const int k : order) {
+    const ForestCase& c = forests()[k];
+    SearchParams p = sp;
+    p.kino_jss.noise_cache_draws = std::size_t{1} << 24;
+    KinoJss<TestMap> reference(*c.map, p);
+    const SearchResult want = reference.search(atRest(c.start), c.goal);
+    restarts += static_cast<int>(want.stats.restarts);
+    for (auto& js : reused) {
+      js->setMap(*c.map);
+      const SearchResult got = js->search(atRest(c.start), c.goal);
+      const std::size_t cache = js->params().kino_jss.noise_cache_draws;
+      ASSERT_EQ(got.status, want.status) << "forest " << k << ", cache " << cache;
+      ASSERT_EQ(got.stats.expanded, want.stats.expanded) << "forest " << k << ", cache " << cache;
+      ASSERT_EQ(got.route.size(), want.route.size()) << "forest " << k << ", cache " << cache;
+      for (std::size_t i = 0; i < want.route.size(); ++i) {
+        const RouteSegment &x = want.route.segments()[i], &y = got.route.segments()[i];
+        ASSERT_EQ(x.a0, y.a0) << "forest " << k << ", cache " << cache << ", segment " << i;
+        ASSERT_EQ(x.duration, y.duration) << "forest " << k << ", cache " << cache << ", segment " << i;
+      }
+    }
+  }
+  EXPECT_GE(restarts, 1);  // a restart within a search rewinds the stream too: exercised
+}
+
+TEST(KinoJss, RejectsANoiseCacheLargerThanItsRange) {
+  SearchParams sp;
+  sp.kino_jss.noise_cache_draws = (std::size_t{1} << 24) + 1;
+  EXPECT_FALSE(sp.validate());
+  sp.kino_jss.noise_cache_draws = 0;
+  EXPECT_TRUE(sp.validate());
+}
+
 TEST(KinoJss, DifferentNoiseSeedsGiveDifferentButValidRoutes) {
   const ForestCase& c = forests().front();
   SearchParams sp;

@@ -182,6 +182,7 @@ void describe(V& v, KinoJssParams& p) {
   v("guide_margin", p.guide_margin);
   v("escape_motions", p.escape_motions);
   v("guide_max_cells", p.guide_max_cells);
+  v("noise_cache_draws", p.noise_cache_draws);
 }
 
 template <class V>

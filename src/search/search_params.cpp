@@ -55,6 +55,7 @@ Check KinoJssParams::validate() const {
   if (!nonNegative(guide_margin)) return bad(who, "guide_margin must be finite and >= 0");
   if (guide_max_cells < 1 || guide_max_cells > (std::size_t{1} << 31))
     return bad(who, "guide_max_cells must be in [1, 2^31]");
+  if (noise_cache_draws > (std::size_t{1} << 24)) return bad(who, "noise_cache_draws must be in [0, 2^24]");
   return ok();
 }
 

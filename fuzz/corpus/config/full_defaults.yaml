@@ -74,6 +74,7 @@ search:
     guide_margin: 5.0
     escape_motions: true
     guide_max_cells: 4000000
+    noise_cache_draws: 524288
 local:
   horizon: 8.5
   window_margin: 1.0

@@ -30,7 +30,7 @@ inline double scaleIntoBall(const Vec3& a, const Vec3& e, double r) {
 
 template <class Map>
 KinoJss<Map>::KinoJss(const Map& map, const SearchParams& params)
-    : map_(&map), params_(params), rng_(params.kino_jss.seed) {
+    : map_(&map), params_(params), rng_(params.kino_jss.seed), rng_after_cache_(params.kino_jss.seed) {
   if (Check c = params_.validate(); !c) throw std::invalid_argument(c.message());
   if (3.0 * params_.kino_jss.disturbance_noise_sigma >= params_.a_max)
     throw std::invalid_argument("KinoJssParams: 3 * disturbance_noise_sigma must be below a_max");
@@ -50,6 +50,34 @@ KinoJss<Map>::KinoJss(const Map& map, const SearchParams& params)
         lattice_int_.emplace_back(x, y, z);
         lattice_.push_back(Vec3(x, y, z).normalized());
       }
+  const double th = params_.kino_jss.pyramid_half_angle;
+  pyramid_cs_[0] = std::cos(th);
+  pyramid_cs_[1] = std::sin(th);
+  pyramid_cs_[2] = std::cos(2.0 * th);
+  pyramid_cs_[3] = std::sin(2.0 * th);
+  for (int i = 0; i < 26; ++i)
+    for (int j = 0; j < 26; ++j)
+      if (j != i && (lattice_int_[j] - lattice_int_[i]).cwiseAbs().maxCoeff() == 1) adjacent_[i] |= 1u << j;
+}
+
+template <class Map>
+Vec3 KinoJss<Map>::nextNoise() {
+  if (noise_pos_ < noise_.size()) return noise_[noise_pos_++];
+  // Past the cache: the generator must stand at draw noise_pos_. It does, unless an
+  // earlier search ran it further and this one has just left the cache.
+  if (noise_drawn_ != noise_pos_) {
+    rng_ = rng_after_cache_;
+    noise_drawn_ = noise_pos_;
+  }
+  const Vec3 n = rng_.normalVec3(params_.kino_jss.disturbance_noise_sigma);
+  ++noise_drawn_;
+  ++noise_pos_;
+  const std::size_t cache = params_.kino_jss.noise_cache_draws;
+  if (noise_.size() < cache) {
+    noise_.push_back(n);
+    if (noise_.size() == cache) rng_after_cache_ = rng_;
+  }
+  return n;
 }
 
 template <class Map>
@@ -88,14 +116,13 @@ void KinoJss<Map>::pyramidMotions(const Vec3& p, const Vec3& v, const Vec3& goal
   if (e1.norm() < 1e-6) e1 = Vec3::UnitY();
   e1.normalize();
   const Vec3 e2 = g.cross(e1);
-  const double th = jp.pyramid_half_angle;
-  const double c1 = std::cos(th), s1 = std::sin(th), c2 = std::cos(2.0 * th), s2 = std::sin(2.0 * th);
+  const double c1 = pyramid_cs_[0], s1 = pyramid_cs_[1], c2 = pyramid_cs_[2], s2 = pyramid_cs_[3];
   const Vec3 dirs[7] = {g, c1 * g + s1 * e1, c1 * g - s1 * e1, c1 * g + s1 * e2, c1 * g - s1 * e2,
                         c2 * g + s2 * e1, c2 * g - s2 * e1};
   const double speed = std::min(jp.cruise_speed_fraction * params_.v_max, std::sqrt(2.0 * jp.approach_deceleration * dist));
   auto add = [&](const Vec3& a_kin) {
     // E_fcor = E_f + n: the route follows a_kin + n, the vehicle commands a_kin - E_f + n.
-    const Vec3 n = rng_.normalVec3(sigma);
+    const Vec3 n = nextNoise();
     motions_.push_back(Motion{a_kin - e_f, a_kin + n, a_kin - e_f + n, tau});
   };
   for (const Vec3& d : dirs) {
@@ -116,16 +143,15 @@ void KinoJss<Map>::pyramidMotions(const Vec3& p, const Vec3& v, const Vec3& goal
 
 template <class Map>
 void KinoJss<Map>::escapeMotions(const Vec3& e_f, bool root) {
-  const double sigma = params_.kino_jss.disturbance_noise_sigma;
   const double tau = params_.kino_jss.tau;
   for (const Vec3& u : escape_inputs_) {  // commanded accelerations
     if (root) {
       for (const double d : escape_durations_) {
-        const Vec3 n = rng_.normalVec3(sigma);
+        const Vec3 n = nextNoise();
         motions_.push_back(Motion{u, u + e_f + n, u + n, d});
       }
     } else {
-      const Vec3 n = rng_.normalVec3(sigma);
+      const Vec3 n = nextNoise();
       motions_.push_back(Motion{u, u + e_f + n, u + n, tau});
     }
   }
@@ -152,10 +178,17 @@ void KinoJss<Map>::forcedMotions(const Vec3& p, const Vec3& v, const Vec3& goal_
   // neighbours are collision-checked at half a voxel like every other primitive).
   const double step = map_->resolution();
   const double rn = jp.neighbor_distance;
-  bool blocked[26];
-  for (int i = 0; i < 26; ++i)
-    blocked[i] = !detail::straightFree(*map_, p, p + rn * lattice_[i], step, params_.unknown_is_free,
-                                       &st->collision_checks);
+  // Blocked (the straight line to the neighbour at rn not free, one sample per voxel),
+  // classified lazily: only candidates and their lattice neighbours are ever needed.
+  // -1 not yet classified, else 0 / 1.
+  int blocked[26];
+  for (int& b : blocked) b = -1;
+  auto is_blocked = [&](int i) {
+    if (blocked[i] < 0)
+      blocked[i] = !detail::straightFree(*map_, p, p + rn * lattice_[i], step, params_.unknown_is_free,
+                                         &st->collision_checks);
+    return blocked[i] == 1;
+  };
   Vec3 t;
   if (v.norm() > 0.1)
     t = v.normalized();
@@ -172,15 +205,13 @@ void KinoJss<Map>::forcedMotions(const Vec3& p, const Vec3& v, const Vec3& goal_
       natural = i;
     }
   }
-  const double sigma = jp.disturbance_noise_sigma;
   for (int i = 0; i < 26; ++i) {
-    if (blocked[i] || i == natural || lattice_[i].dot(t) < -0.25) continue;
-    bool beside = false;
-    for (int j = 0; j < 26 && !beside; ++j)
-      beside = blocked[j] && j != i && (lattice_int_[j] - lattice_int_[i]).cwiseAbs().maxCoeff() == 1;
+    if (i == natural || lattice_[i].dot(t) < -0.25 || is_blocked(i)) continue;
+    bool beside = false;  // a lattice neighbour of i is blocked
+    for (std::uint32_t m = adjacent_[i]; m != 0 && !beside; m &= m - 1) beside = is_blocked(__builtin_ctz(m));
     if (!beside) continue;
     const Vec3 q = p + rn * lattice_[i];
-    const Vec3 n = rng_.normalVec3(sigma);
+    const Vec3 n = nextNoise();
     for (int k = 0; k < 3; ++k) {
       const double tau_f = jp.tau * (1.0 + 0.5 * k);
       const Vec3 a = 2.0 * (q - p - v * tau_f) / (tau_f * tau_f);  // posToMotion
@@ -259,7 +290,7 @@ Status KinoJss<Map>::search(const KinoState& start, const KinoState& goal, const
     best = 0;
     best_dist = (start.p - goal.p).norm();
     ws_.reset();
-    rng_.seed(jp.seed);
+    rewindNoise();
     const std::uint32_t root = ws_.newNode();
     SearchNode& n = nodes[root];
     n = SearchNode{};
@@ -443,7 +474,7 @@ Status KinoJss<Map>::search(const KinoState& start, const KinoState& goal, const
         if (depth >= jp.max_jump_depth || jumped >= jp.max_jump_length || near_goal(p) || occupiedAround(p, &st))
           break;
         // Natural continuation: the same nominal motion, freshly noised; else coast.
-        const Vec3 n = rng_.normalVec3(jp.disturbance_noise_sigma);
+        const Vec3 n = nextNoise();
         Motion next{m.m, m.m + e_f + n, m.m + n, jp.tau};
         if (!feasible(v, next.a, next.a_cmd, next.tau) || (v + next.tau * next.a).dot(v) <= 0.0) {
           next = Motion{-e_f, n, n - e_f, jp.tau};

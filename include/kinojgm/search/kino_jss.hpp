@@ -160,9 +160,16 @@ namespace kinojgm {
 /// within a_max (both exact) and it is collision-free (half-voxel samples).
 ///
 /// Result: the same SearchResult as KinoRs; every segment records its commanded
-/// acceleration a - E_f, which stays within a_max. No allocation per search after the
-/// first (node pool, voxel table, heap and guide are sized at construction). Not
-/// thread-safe: use one KinoJss per thread.
+/// acceleration a - E_f, which stays within a_max. Node pool, voxel table, heap and
+/// guide are sized at construction; the only allocation in a search is the noise
+/// cache's growth (doubling, up to KinoJssParams::noise_cache_draws), in a search that
+/// draws more noise than every earlier one. Not thread-safe: use one KinoJss per thread.
+///
+/// **Cost per expansion** (docs/BENCHMARKS.md, issue 11): the forced-neighbour
+/// classification is lazy (only the candidates and their lattice neighbours are
+/// classified, each at most once), the noise stream is replayed from its cache, and the
+/// pyramid's angles are computed once; none changes a route or an expansion, only
+/// SearchStats::collision_checks (fewer map queries).
 template <class Map>
 class KinoJss {
   static_assert(IsSearchMap<Map>::value,
@@ -204,12 +211,27 @@ class KinoJss {
   void escapeMotions(const Vec3& e_f, bool root);
   bool occupiedAround(const Vec3& p, SearchStats* st) const;
   bool feasible(const Vec3& v, const Vec3& a, const Vec3& a_cmd, double tau) const;
+  /// The next draw of the disturbance noise n ~ N(0, sigma^2 I): the stream restarts
+  /// from KinoJssParams::seed at every restart, so its draws are the same sequence in
+  /// every search. The first KinoJssParams::noise_cache_draws draws are kept (grown on
+  /// first use) and replayed; past them the generator runs on (resumed from its state
+  /// after the last cached draw). Bit-identical to drawing every value from a freshly
+  /// seeded Rng.
+  Vec3 nextNoise();
+  /// Rewinds the noise stream to its first draw (what re-seeding the Rng would do).
+  void rewindNoise() { noise_pos_ = 0; }
 
   const Map* map_;
   SearchParams params_;
   detail::SearchWorkspace ws_;
   detail::GeodesicGuide guide_;
-  Rng rng_;
+  Rng rng_;                    ///< The noise generator, positioned after draw noise_drawn_.
+  Rng rng_after_cache_;        ///< Its state after the last cached draw.
+  std::vector<Vec3> noise_;    ///< The stream's first draws (at most noise_cache_draws).
+  std::size_t noise_pos_{0};   ///< Index of the next draw of the current search.
+  std::size_t noise_drawn_{0}; ///< Draws rng_ has produced since it was seeded.
+  std::uint32_t adjacent_[26]{};  ///< Bit j: lattice direction j is a lattice neighbour of i (j != i).
+  double pyramid_cs_[4]{};        ///< cos, sin of the pyramid's half angle, and of twice it.
   std::vector<Motion> motions_;
   std::vector<Vec3> lattice_;  ///< The 26 unit lattice directions.
   std::vector<Vec3> escape_inputs_;      ///< KinoRs's input grid, commanded, a_max - 3 sigma.

@@ -143,6 +143,12 @@ struct KinoJssParams {
   /// Largest guide grid (cells over the map window), allocated at construction; a
   /// larger window turns the guide off for that search. >= 1.
   std::size_t guide_max_cells{4000000};
+  /// Noise draws kept for replay, in [0, 2^24]: every search restarts the noise stream
+  /// from `seed`, so its first draws are the same in every search; up to this many are
+  /// stored (24 bytes each, grown on first use, 12 MiB at the default) instead of being
+  /// drawn again (Box-Muller: a log and a sincos per pair). Only speed and memory
+  /// depend on it: the draws, hence the routes, are bit-identical for every value.
+  std::size_t noise_cache_draws{std::size_t{1} << 19};
 
   /// kInvalidArgument for values outside the ranges above (non-finite included).
   Check validate() const;
