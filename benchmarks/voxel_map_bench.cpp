@@ -187,6 +187,22 @@ void BM_Recenter(benchmark::State& state, Vec3 move) {
                           static_cast<long>(d.x()) * d.y() * n.z());
 }
 
+/// The Pipeline's rescue map brought up to date: the loaded forest's occupancy copied
+/// into a map of another inflation (0.3 m from the default 0.45 m of the presets).
+void BM_CopyOccupancy(benchmark::State& state) {
+  VoxelMapParams p = mapParams();
+  p.inflation = 0.45;
+  VoxelMap from(p);
+  from.loadWorld(forest());
+  p.inflation = 0.3;
+  VoxelMap to(p);
+  for (auto _ : state) {
+    auto c = to.copyOccupancyFrom(from);
+    benchmark::DoNotOptimize(c);
+  }
+  state.counters["cells"] = static_cast<double>(to.numCells());
+}
+
 std::vector<Vec3> randomPoints(const Aabb& box, int n, std::uint64_t seed) {
   Rng rng(seed);
   std::vector<Vec3> pts(static_cast<std::size_t>(n));
@@ -324,6 +340,7 @@ int main(int argc, char** argv) {
   benchmark::RegisterBenchmark("BM_Recenter/1m_x", BM_Recenter, Vec3(1.0, 0.0, 0.0))->Unit(benchmark::kMicrosecond);
   benchmark::RegisterBenchmark("BM_Recenter/1m_diagonal", BM_Recenter, Vec3(0.71, 0.71, 0.0))
       ->Unit(benchmark::kMicrosecond);
+  benchmark::RegisterBenchmark("BM_CopyOccupancy/rescue_map", BM_CopyOccupancy)->Unit(benchmark::kMillisecond);
   benchmark::RegisterBenchmark("BM_QueryIsFree/random", BM_QueryIsFreeRandom);
   benchmark::RegisterBenchmark("BM_QueryIsFree/along_paths", BM_QueryIsFreeAlongPaths);
   benchmark::RegisterBenchmark("BM_QueryState/random", BM_QueryState);

@@ -1274,6 +1274,93 @@ TEST(VoxelMapInsertThreads, ThreadCountsOutsideOneToSixtyFourAreRefused) {
   }
 }
 
+TEST(VoxelMapCopyOccupancy, GivesTheMapTheSameScansWouldHaveBuiltAtItsOwnInflation) {
+  // A 0.45 m map fed scans, recenters and edits; a 0.3 m map fed the same stream; a
+  // third 0.3 m map copied from the first at several points of the stream (once it
+  // has fallen behind by several recenters) must equal the second cell for cell:
+  // values bit for bit, states, inflation counts and so both isFree() layers.
+  const ObstacleWorld world = smallForest(14.0, 70, 31, {Vec3(0, 0, 1), Vec3(2.5, -1.5, 1.2), Vec3(-3.2, 2.9, 0.7)});
+  VoxelMapParams mp;
+  mp.window_size = Vec3(8.0, 7.3, 3.0);
+  mp.max_range = 3.5;
+  mp.inflation = 0.45;
+  VoxelMap fed_main(mp);
+  mp.inflation = 0.3;
+  mp.distance_field = true;
+  VoxelMap fed_rescue(mp), copied(mp);
+  DepthSensorParams sp;
+  sp.width = 64;
+  sp.height = 48;
+  sp.max_range = 4.0;
+  DepthSensor sensor(sp);
+  DepthScan scan;
+  Rng rng(77);
+  int compared = 0;
+  std::size_t flipped = 0;
+  for (int round = 0; round < 12; ++round) {
+    const Vec3 c(rng.uniform(-3.0, 3.0), rng.uniform(-3.0, 3.0), 0.0);
+    for (VoxelMap* m : {&fed_main, &fed_rescue}) ASSERT_TRUE(m->recenter(c));
+    const Aabb w = fed_main.window();
+    const Vec3 o = rng.uniformVec3(w.min + Vec3::Constant(0.05), w.max - Vec3::Constant(0.05));
+    ASSERT_TRUE(sensor.scan(world, o, Quat(Eigen::AngleAxisd(rng.uniform(-3.2, 3.2), Vec3::UnitZ())), &scan));
+    PointCloud pts = scan.points_W;
+    addAdversarialPoints(rng, o, w, 500, &pts);
+    const auto r = fed_main.insertPointCloud(o, pts);
+    ASSERT_TRUE(r && fed_rescue.insertPointCloud(o, pts));
+    flipped += r->flipped;
+    if (round % 4 == 1) {  // edits between scans
+      const Vec3i g = fed_main.toIndex(o) + Vec3i(3, -2, 0);
+      for (VoxelMap* m : {&fed_main, &fed_rescue}) ASSERT_TRUE(m->setState(g, CellState::kOccupied));
+    }
+    if (round % 3 != 2) continue;
+    ASSERT_TRUE(copied.copyOccupancyFrom(fed_main));
+    ASSERT_TRUE(sameMaps(copied, fed_rescue)) << "round " << round;
+    ASSERT_TRUE(inflationMatchesBruteForce(copied)) << "round " << round;
+    ASSERT_TRUE(copied.updateDistanceField());
+    ASSERT_TRUE(fed_rescue.updateDistanceField());
+    forEachWindowVoxel(copied, [&](const Vec3i& g) {
+      ASSERT_EQ(copied.distance(g), fed_rescue.distance(g)) << g.transpose();
+    });
+    ++compared;
+  }
+  EXPECT_EQ(compared, 4);
+  EXPECT_GT(flipped, 1000u);
+  EXPECT_TRUE(copied.copyOccupancyFrom(copied)) << "a copy from itself changes nothing";
+}
+
+TEST(VoxelMapCopyOccupancy, RefusesAnotherGridOrOtherProbabilitiesAndKeepsItsCells) {
+  VoxelMapParams mp;
+  mp.window_size = Vec3(4.0, 4.0, 2.0);
+  VoxelMap target(mp);
+  ASSERT_TRUE(target.setState(Vec3i(1, 1, 5), CellState::kOccupied));
+  const auto refused = [&](const VoxelMapParams& other_params) {
+    VoxelMap other(other_params);
+    const Check c = target.copyOccupancyFrom(other);
+    return c.status() == Status::kInvalidArgument && !c.message().empty() &&
+           target.state(Vec3i(1, 1, 5)) == CellState::kOccupied && target.windowOrigin() == VoxelMap(mp).windowOrigin();
+  };
+  VoxelMapParams p = mp;
+  p.resolution = 0.2;
+  EXPECT_TRUE(refused(p));
+  p = mp;
+  p.window_size = Vec3(4.0, 5.0, 2.0);
+  EXPECT_TRUE(refused(p));
+  p = mp;
+  p.z_min = 0.0;
+  EXPECT_TRUE(refused(p));
+  p = mp;
+  p.prob_hit = 0.8;
+  EXPECT_TRUE(refused(p));
+  p = mp;
+  p.occupancy_threshold = 0.6;
+  EXPECT_TRUE(refused(p));
+  p = mp;
+  p.inflation = 0.6;  // only the inflation differs: accepted
+  VoxelMap wide(p);
+  EXPECT_TRUE(target.copyOccupancyFrom(wide));
+  EXPECT_EQ(target.state(Vec3i(1, 1, 5)), CellState::kUnknown);
+}
+
 TEST(VoxelMapRayKernel, Avx2AndScalarWalksBuildTheSameMapBitForBitOnRandomScans) {
   if (!detail::cpuHasAvx2()) GTEST_SKIP() << "no AVX2 on this CPU: only the scalar walk exists";
   // Forest depth scans from poses near and far from the window's faces (rays leave

@@ -770,6 +770,30 @@ void BasicVoxelMap<O>::clear() {
 }
 
 template <class O>
+Check BasicVoxelMap<O>::copyOccupancyFrom(const BasicVoxelMap& other) {
+  if (&other == this) return ok();
+  const VoxelMapParams& a = params_;
+  const VoxelMapParams& b = other.params_;
+  if (res_ != other.res_ || windowCells() != other.windowCells() || origin_.z() != other.origin_.z())
+    return Error(Status::kInvalidArgument,
+                 "VoxelMap::copyOccupancyFrom: the maps differ in resolution, window cells or z_min");
+  if (a.prob_hit != b.prob_hit || a.prob_miss != b.prob_miss || a.clamp_min != b.clamp_min ||
+      a.clamp_max != b.clamp_max || a.occupancy_threshold != b.occupancy_threshold)
+    return Error(Status::kInvalidArgument, "VoxelMap::copyOccupancyFrom: the maps differ in occupancy probabilities");
+  setOrigin(other.origin_);
+  std::copy(other.value_.begin(), other.value_.end(), value_.begin());
+  const std::uint32_t* src = other.info_.data();
+  std::uint32_t* dst = info_.data();
+  for (std::size_t i = 0; i < num_cells_; ++i) dst[i] = src[i] & 3u;
+  recomputeCounts(fullLocal());
+  if (!dist_.empty()) {
+    num_dirty_ = 0;
+    markDirtyLocal(fullLocal());
+  }
+  return ok();
+}
+
+template <class O>
 Check BasicVoxelMap<O>::setState(const Vec3i& idx, CellState s) {
   if (s == CellState::kOutOfWindow) return Error(Status::kInvalidArgument, "VoxelMap::setState: kOutOfWindow is not a cell state");
   std::size_t i = 0;

@@ -342,6 +342,18 @@ class BasicVoxelMap {
   /// Resets every cell to Unknown (the window stays where it is).
   void clear();
 
+  /// Makes this map's occupancy that of `other` while keeping this map's own
+  /// inflation (and distance field settings): the window origin, every cell's policy
+  /// value and state are copied, then the inflated layer is rebuilt in bulk (as
+  /// loadWorld()) and the distance field marked for a full update. The result is the
+  /// map this one would be had it been given the same scans, recenters and setState()
+  /// calls as `other` (tested), so a second inflation of one sensor stream can be
+  /// brought up to date only when it is read instead of at every scan. Cost: a copy
+  /// of the window and O(cells + runs * stencil rows), about 13 ms for the default
+  /// 20 x 20 x 5 m window. kInvalidArgument unless both maps have the same
+  /// resolution, window cells, z_min and occupancy probabilities; nothing changes then.
+  Check copyOccupancyFrom(const BasicVoxelMap& other);
+
   /// Brings the distance field up to date: exact Felzenszwalb-Huttenlocher EDT over
   /// the regions changed since the last call, each grown by distance_max (what can
   /// change under the cap) and computed from the occupancy within a further

@@ -141,17 +141,25 @@ void Pipeline<Map, Searcher, Residual>::insertScan(const Vec3& origin, const std
                                                    StageReport* report) {
   Stopwatch sw;
   Check result = ok();
-  for (VoxelMap* m : {&main_map_, &rescue_map_}) {
-    if (const Check c = m->recenter(origin); !c) {
-      result = c;
-      continue;
-    }
-    const auto ins = m->insertPointCloud(origin, points);
+  if (const Check c = main_map_.recenter(origin); !c) {
+    result = c;
+  } else {
+    const auto ins = main_map_.insertPointCloud(origin, points);
     if (!ins) result = Error(ins.status(), ins.message());
   }
+  rescue_stale_ = true;  // brought up to date when read (syncRescueMap)
   report->status = result.status();
   report->message = result.message();
   report->time_s += sw.seconds();
+}
+
+template <class Map, class Searcher, class Residual>
+void Pipeline<Map, Searcher, Residual>::syncRescueMap() {
+  if (!rescue_stale_) return;
+  // Same grid and probabilities by construction (only the inflation differs), so the
+  // copy cannot fail; the rescue map is then the map the same scans would have built.
+  static_cast<void>(rescue_map_.copyOccupancyFrom(main_map_));
+  rescue_stale_ = false;
 }
 
 template <class Map, class Searcher, class Residual>
@@ -268,6 +276,7 @@ void Pipeline<Map, Searcher, Residual>::runCycle() {
   bool adopted = false;
   if (!plan.ok() && plan.status == Status::kStartInCollision) {
     // Inside the main margin: plan out on the rescue map, from the measured state.
+    syncRescueMap();
     rescue_planner_.reset();
     const LocalPlan& rescue = rescue_planner_.replan(t, s, c.goal, c.e_plan);
     if (rescue.ok()) {
@@ -285,7 +294,10 @@ void Pipeline<Map, Searcher, Residual>::runCycle() {
     // voxel free in the band, never closer to an obstacle than now; inside the margin
     // (or outside the band) even a best-effort escape beats holding there in wind.
     EscapeResult escape = planEscape(main_band_, s, c.e_f, options_.escape);
-    if (escape.route.empty()) escape = planEscape(rescue_band_, s, c.e_f, options_.escape);
+    if (escape.route.empty()) {
+      syncRescueMap();
+      escape = planEscape(rescue_band_, s, c.e_f, options_.escape);
+    }
     const bool inside = !main_band_.isFree(p, true);
     if (!escape.route.empty() && (escape.ok() || inside)) {
       useRoute(escape.route, t, false);  // an escape starts inside a margin by definition: no corridor

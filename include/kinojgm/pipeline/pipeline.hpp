@@ -3,8 +3,8 @@
 /// Pipeline: the KinoJGM system composed, with no middleware and no threads (unless
 /// `replan_thread` asks for one worker, see "Replan timing"):
 ///
-///   addDepthScan -> VoxelMap (two inflations, recentred on the vehicle, seen through
-///   the altitude band) -> LocalPlanner<Searcher> (whole / safe / committed routes,
+///   addDepthScan -> VoxelMap (recentred on the vehicle, seen through the altitude
+///   band; a second inflation for rescues, copied from it only when it is read) -> LocalPlanner<Searcher> (whole / safe / committed routes,
 ///   e_f-aware search) -> CorridorDecomposer (polytopes along the committed route)
 ///   -> Mpc<Residual> (GP-MPC, or the NMPC with NoResidual) -> rotor thrusts;
 ///   addImu / addOdometry -> ExternalForceEstimator (state and e_f, the paper's
@@ -182,6 +182,9 @@ class Pipeline {
   /// Decomposes `route` into `*corridor` (empty unless use_corridors), reporting to `*report`.
   void decompose(const Route& route, Corridor* corridor, StageReport* report);
   void insertScan(const Vec3& origin, const std::vector<Vec3>& points, StageReport* report);
+  /// Brings rescue_map_ up to date from main_map_ (VoxelMap::copyOccupancyFrom) if a
+  /// scan went in since; the cycle's part, called before the rescue map is read.
+  void syncRescueMap();
   void startCycle(double t, const KinoState& s, const Vec3& e_plan);
   void runCycle();  // the worker's part: maps, planners, decomposer, nothing of the control side
   void adoptCycle();
@@ -214,7 +217,10 @@ class Pipeline {
   PipelineOptions options_;
   QuadrotorParams quad_;
   VoxelMap main_map_;
+  /// The main map's occupancy at the rescue inflation; only read on a rescue or an
+  /// escape, so it is copied from the main map then instead of fed every scan.
   VoxelMap rescue_map_;
+  bool rescue_stale_{true};
   Band main_band_;
   Band rescue_band_;
   LocalPlanner<Band, Searcher> planner_;
