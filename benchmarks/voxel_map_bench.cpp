@@ -203,6 +203,36 @@ void BM_CopyOccupancy(benchmark::State& state) {
   state.counters["cells"] = static_cast<double>(to.numCells());
 }
 
+/// Recentring as the Pipeline does: a map built from the depth scans of a vehicle
+/// crossing the forest, moved by one scan's travel (0.1 m in x, 0.07 m in y at
+/// 1.2 m/s and 10 Hz) after each scan; the scan's insertion is not timed.
+void BM_RecenterSensed(benchmark::State& state) {
+  VoxelMap map(mapParams());
+  const ObstacleWorld& world = forest();
+  DepthSensorParams sp;
+  sp.width = 80;
+  sp.height = 60;
+  DepthSensor sensor(sp);
+  DepthScan scan;
+  const Vec3 start(-15.0, -12.0, 1.2), step(0.1, 0.07, 0.0);
+  Vec3 p = start;
+  int k = 0;
+  for (auto _ : state) {
+    state.PauseTiming();
+    if (++k == 250) {  // the far side: start again
+      k = 0;
+      p = start;
+      map.clear();
+    }
+    if (world.distance(p) > 0.3 && sensor.scan(world, p, Quat(Eigen::AngleAxisd(0.6, Vec3::UnitZ())), &scan))
+      static_cast<void>(map.insertPointCloud(scan.origin_W, scan.points_W));
+    p += step;
+    state.ResumeTiming();
+    auto c = map.recenter(p);
+    benchmark::DoNotOptimize(c);
+  }
+}
+
 std::vector<Vec3> randomPoints(const Aabb& box, int n, std::uint64_t seed) {
   Rng rng(seed);
   std::vector<Vec3> pts(static_cast<std::size_t>(n));
@@ -340,6 +370,7 @@ int main(int argc, char** argv) {
   benchmark::RegisterBenchmark("BM_Recenter/1m_x", BM_Recenter, Vec3(1.0, 0.0, 0.0))->Unit(benchmark::kMicrosecond);
   benchmark::RegisterBenchmark("BM_Recenter/1m_diagonal", BM_Recenter, Vec3(0.71, 0.71, 0.0))
       ->Unit(benchmark::kMicrosecond);
+  benchmark::RegisterBenchmark("BM_Recenter/sensed_per_scan", BM_RecenterSensed)->Unit(benchmark::kMicrosecond);
   benchmark::RegisterBenchmark("BM_CopyOccupancy/rescue_map", BM_CopyOccupancy)->Unit(benchmark::kMillisecond);
   benchmark::RegisterBenchmark("BM_QueryIsFree/random", BM_QueryIsFreeRandom);
   benchmark::RegisterBenchmark("BM_QueryIsFree/along_paths", BM_QueryIsFreeAlongPaths);

@@ -760,6 +760,44 @@ TEST(VoxelMapRecenter, MatchesAMapRebuiltFromTheSameScansOnCellsThatNeverLeft) {
   EXPECT_TRUE(inflationMatchesBruteForce(rebuilt));
 }
 
+TEST(VoxelMapRecenter, InflationStaysExactWhetherTheFacesAreSparseOrCrowded) {
+  // recenter() follows the counts incrementally while the moving faces hold few
+  // occupied cells (a sensed map) and rebuilds them when crowded (a loaded world):
+  // both must give the brute-force dilation, for moves of one voxel to most of the
+  // window, along one axis or both, either way.
+  const ObstacleWorld world = smallForest(16.0, 160, 5, {Vec3(0, 0, 1)});
+  VoxelMapParams mp;
+  mp.window_size = Vec3(5.0, 4.0, 2.0);
+  mp.inflation = 0.45;
+  VoxelMap map(mp);
+  DepthSensorParams sp;
+  sp.model = SensorModel::kSpherical;
+  sp.hfov = 2.0 * kPi;
+  sp.vfov = 0.6 * kPi;
+  sp.width = 72;
+  sp.height = 24;
+  sp.max_range = 3.0;
+  DepthSensor sensor(sp);
+  DepthScan scan;
+  Rng rng(41);
+  Vec3 centre(0, 0, 1);
+  const double moves[] = {0.1, -0.1, 0.25, -0.4, 1.3, -2.2, 3.9};
+  for (int round = 0; round < 28; ++round) {
+    if (round % 7 == 0) {
+      ASSERT_TRUE(map.recenter(centre));
+      map.loadWorld(world);  // crowded faces
+    } else if (world.distance(Vec3(centre.x(), centre.y(), 1.0)) > 0.2) {
+      ASSERT_TRUE(sensor.scan(world, Vec3(centre.x(), centre.y(), 1.0), Quat::Identity(), &scan));
+      ASSERT_TRUE(map.insertPointCloud(scan.origin_W, scan.points_W));
+    }
+    const double m = moves[round % 7];
+    const int axes = round % 3;  // x, y, both
+    centre += Vec3(axes != 1 ? m : 0.0, axes != 0 ? -0.7 * m : 0.0, 0.0) + Vec3(rng.uniform(-0.02, 0.02), 0, 0);
+    ASSERT_TRUE(map.recenter(centre));
+    ASSERT_TRUE(inflationMatchesBruteForce(map)) << "round " << round;
+  }
+}
+
 // ------------------------------------------------------------------ inflation
 
 TEST(VoxelMapInflation, InflatedLayerEqualsBruteForceDilationAfterRandomInsertAndClearSequences) {

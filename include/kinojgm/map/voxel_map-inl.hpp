@@ -59,7 +59,7 @@ template <class O>
 std::size_t BasicVoxelMap<O>::memoryBytes() const {
   return value_.capacity() * sizeof(Value) + info_.capacity() * sizeof(std::uint32_t) + mark_.capacity() +
          (hit_list_.capacity() + miss_list_.capacity() + run_begin_.capacity()) * sizeof(std::uint32_t) +
-         (runs_.capacity() + row_buf_.capacity() + edt_grid_.capacity()) * sizeof(std::int32_t) +
+         (runs_.capacity() + row_buf_.capacity() + edt_grid_.capacity() + moved_.capacity()) * sizeof(std::int32_t) +
          dist_.capacity() * sizeof(float) + walkScratchBytes() +
          (edt_ws_.v.capacity() + edt_ws_.f.capacity()) * sizeof(int) + edt_ws_.z.capacity() * sizeof(double);
 }
@@ -581,6 +581,32 @@ void BasicVoxelMap<O>::addStencil(std::size_t i, int delta) {
   }
 }
 
+// Adds inc (delta << 2, wrapping for negative deltas) to the inflation count of the
+// cells of local box `clip` in the stencil around local coordinates (lx, ly, lz),
+// which may lie outside the window (a cell that has just left it).
+template <class O>
+void BasicVoxelMap<O>::addStencilClipped(int lx, int ly, int lz, std::uint32_t inc, const Box3i& clip) {
+  if (clip.empty()) return;
+  std::uint32_t* info = info_.data();
+  for (const detail::StencilRow& row : stencil_.rows) {
+    const int ty = ly + row.dy;
+    const int tz = lz + row.dz;
+    if (ty < clip.lo.y() || ty >= clip.hi.y() || tz < clip.lo.z() || tz >= clip.hi.z()) continue;
+    const int xa = std::max(clip.lo.x(), lx - row.half_width);
+    const int xb = std::min(clip.hi.x() - 1, lx + row.half_width);
+    if (xa > xb) continue;
+    const int count = xb - xa + 1;
+    int sx = xa + shift_x_;
+    sx -= sx >= nx_ ? nx_ : 0;
+    int sy = ty + shift_y_;
+    sy -= sy >= ny_ ? ny_ : 0;
+    std::uint32_t* rowp = info + (static_cast<std::size_t>(tz) * ny_ + sy) * nx_;
+    const int head = std::min(count, nx_ - sx);
+    for (int k = 0; k < head; ++k) rowp[sx + k] += inc;
+    for (int k = 0; k < count - head; ++k) rowp[k] += inc;
+  }
+}
+
 // Rewrites the inflation count of every cell of a local box from the occupancy.
 // Along a run axis u (x or y, whichever the box is longer in; the stencil is
 // symmetric under swapping x and y, so the same row table serves both), with v the
@@ -705,38 +731,104 @@ Check BasicVoxelMap<O>::recenter(const Vec3& c) {
   // 1. Reset the slots of the cells that leave (old local coordinates); they are the
   //    slots of the cells that enter.
   const Vec3i n = windowCells();
+  const Vec3i R = stencil_.extent;
   Box3i leave_x{Vec3i::Zero(), n}, leave_y{Vec3i::Zero(), n};
   if (dx > 0) leave_x.hi.x() = dx; else leave_x.lo.x() = nx_ + dx;
   if (dy > 0) leave_y.hi.y() = dy; else leave_y.lo.y() = ny_ + dy;
+  // The leaving cells near enough to the new window to count in it (old local
+  // coordinates; leave_y without the corner leave_x already holds), and the overlap
+  // cells near enough to the entering cells to count in them (new local coordinates).
+  Box3i near_x = leave_x, near_y = leave_y;
+  if (dx > 0) near_x.lo.x() = std::max(0, dx - R.x()); else near_x.hi.x() = std::min(nx_, nx_ + dx + R.x());
+  if (dy > 0) near_y.lo.y() = std::max(0, dy - R.y()); else near_y.hi.y() = std::min(ny_, ny_ + dy + R.y());
+  if (dx > 0) near_y.lo.x() = dx; else near_y.hi.x() = nx_ + dx;
+  Box3i overlap{Vec3i::Zero(), n};  // new local coordinates
+  overlap.lo.x() = std::max(0, -dx);
+  overlap.hi.x() = nx_ - std::max(0, dx);
+  overlap.lo.y() = std::max(0, -dy);
+  overlap.hi.y() = ny_ - std::max(0, dy);
+  Box3i enter_x{Vec3i::Zero(), n}, enter_y{Vec3i::Zero(), n};
+  if (dx > 0) enter_x.lo.x() = nx_ - dx; else enter_x.hi.x() = -dx;
+  if (dy > 0) enter_y.lo.y() = ny_ - dy; else enter_y.hi.y() = -dy;
+  if (dx == 0) enter_x.hi.x() = enter_x.lo.x();
+  if (dy == 0) enter_y.hi.y() = enter_y.lo.y();
+  Box3i enter_y_only = enter_y;  // without the corner enter_x holds
+  enter_y_only.lo.x() = overlap.lo.x();
+  enter_y_only.hi.x() = overlap.hi.x();
+  Box3i feed_x = overlap, feed_y = overlap;  // overlap cells within the stencil of an entering one
+  if (dx > 0) feed_x.lo.x() = std::max(overlap.lo.x(), overlap.hi.x() - R.x()); else feed_x.hi.x() = std::min(overlap.hi.x(), overlap.lo.x() + R.x());
+  if (dy > 0) feed_y.lo.y() = std::max(overlap.lo.y(), overlap.hi.y() - R.y()); else feed_y.hi.y() = std::min(overlap.hi.y(), overlap.lo.y() + R.y());
+  if (dx == 0) feed_x.hi.x() = feed_x.lo.x();
+  if (dy == 0) feed_y.hi.y() = feed_y.lo.y();
+  if (dx != 0) {  // feed_y without the cells feed_x holds
+    if (dx > 0) feed_y.hi.x() = std::min(feed_y.hi.x(), feed_x.lo.x()); else feed_y.lo.x() = std::max(feed_y.lo.x(), feed_x.hi.x());
+  }
+  // The inflation counts can follow the move in two exact ways: (a) subtract the
+  // stencils of the occupied cells that leave from the overlap and add those of the
+  // occupied overlap cells near the entering faces to the entering cells, O(those
+  // cells x stencil rows): cheap for a sensed map, whose faces lie mostly in unknown
+  // space; (b) rebuild the entering slabs and the trailing bands from the occupancy,
+  // O(cells of the slabs and bands grown by the stencil): cheaper when the faces are
+  // crowded (a loaded world). (a) is tried first and gives up on (b) once it has
+  // met more occupied cells than the measured break-even allows, before it has
+  // changed anything. Both give the same counts.
+  const double slab_cells =
+      static_cast<double>(std::abs(dx)) * ny_ * nz_ + static_cast<double>(std::abs(dy)) * nx_ * nz_;
+  const double band_cells = static_cast<double>(dx != 0) * 3.0 * R.x() * ny_ * nz_ +
+                            static_cast<double>(dy != 0) * 3.0 * R.y() * nx_ * nz_;
+  const std::size_t limit = static_cast<std::size_t>(
+      kRecenterBreakEven * (slab_cells + band_cells) / static_cast<double>(std::max<std::size_t>(stencil_.rows.size(), 1)));
+  constexpr std::uint32_t kOcc = static_cast<std::uint32_t>(CellState::kOccupied);
+  const Vec3i d(dx, dy, 0);
+  moved_.clear();
+  // Appends the occupied cells of old-local box b in new local coordinates; false
+  // once there are more than `limit`.
+  const auto collect = [&](const Box3i& b) {
+    bool within = true;
+    forEachRowSegment(b, [&](std::size_t first, int count, int lx, int ly, int lz) {
+      if (!within) return;
+      const std::uint32_t* row = info_.data() + first;
+      for (int q = 0; q < count; ++q)
+        if ((row[q] & 3u) == kOcc) {
+          moved_.push_back(lx + q - dx);
+          moved_.push_back(ly - dy);
+          moved_.push_back(lz);
+        }
+      within = moved_.size() <= 3 * limit;
+    });
+    return within;
+  };
+  bool incremental = collect(near_x) && collect(near_y);
+  const std::size_t leaving = moved_.size();
+  // Overlap cells near the entering faces, read through the old origin (before the
+  // reset): old local = new local + d.
+  incremental = incremental && collect(Box3i{feed_x.lo + d, feed_x.hi + d}) && collect(Box3i{feed_y.lo + d, feed_y.hi + d});
   if (dx != 0) resetLocalBox(leave_x);
   if (dy != 0) resetLocalBox(leave_y);
   setOrigin(next);
-  // 2. Inflation counts (new local coordinates): entering cells start from the
-  //    occupied cells of the overlap near the entering face; cells within the
-  //    stencil extent of the trailing face lose the contributions of cells that left.
-  const Vec3i R = stencil_.extent;
-  Box3i enter_x{Vec3i::Zero(), n}, enter_y{Vec3i::Zero(), n}, band_x{Vec3i::Zero(), n}, band_y{Vec3i::Zero(), n};
-  if (dx > 0) {
-    enter_x.lo.x() = nx_ - dx;
-    band_x.hi.x() = std::min(R.x(), nx_);
+  if (incremental) {
+    // 2a. (new local coordinates)
+    const std::int32_t* m = moved_.data();
+    for (std::size_t k = 0; k < leaving; k += 3) addStencilClipped(m[k], m[k + 1], m[k + 2], ~std::uint32_t{0} << 2, overlap);
+    for (std::size_t k = leaving; k < moved_.size(); k += 3) {
+      addStencilClipped(m[k], m[k + 1], m[k + 2], std::uint32_t{1} << 2, enter_x);
+      addStencilClipped(m[k], m[k + 1], m[k + 2], std::uint32_t{1} << 2, enter_y_only);
+    }
   } else {
-    enter_x.hi.x() = -dx;
-    band_x.lo.x() = std::max(0, nx_ - R.x());
-  }
-  if (dy > 0) {
-    enter_y.lo.y() = ny_ - dy;
-    band_y.hi.y() = std::min(R.y(), ny_);
-  } else {
-    enter_y.hi.y() = -dy;
-    band_y.lo.y() = std::max(0, ny_ - R.y());
-  }
-  if (dx != 0) {
-    recomputeCounts(enter_x);
-    recomputeCounts(band_x);
-  }
-  if (dy != 0) {
-    recomputeCounts(enter_y);
-    recomputeCounts(band_y);
+    // 2b. Entering cells start from the occupied cells of the overlap near the
+    //     entering face; cells within the stencil extent of the trailing face lose
+    //     the contributions of cells that left.
+    Box3i band_x{Vec3i::Zero(), n}, band_y{Vec3i::Zero(), n};
+    if (dx > 0) band_x.hi.x() = std::min(R.x(), nx_); else band_x.lo.x() = std::max(0, nx_ - R.x());
+    if (dy > 0) band_y.hi.y() = std::min(R.y(), ny_); else band_y.lo.y() = std::max(0, ny_ - R.y());
+    if (dx != 0) {
+      recomputeCounts(enter_x);
+      recomputeCounts(band_x);
+    }
+    if (dy != 0) {
+      recomputeCounts(enter_y);
+      recomputeCounts(band_y);
+    }
   }
   // 3. Distance field: the entering cells, and the cells within distance_max of the
   //    trailing faces (their nearest obstacle may have left).

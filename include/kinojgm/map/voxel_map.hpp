@@ -455,6 +455,10 @@ class BasicVoxelMap {
   void updateLocal(std::uint32_t lin, bool hit, InsertStats* st);
   void updateCell(std::size_t i, bool hit, InsertStats* st);
   void addStencil(std::size_t i, int delta);
+  void addStencilClipped(int lx, int ly, int lz, std::uint32_t inc, const Box3i& clip);
+  // recenter(): the incremental count update is used while (occupied cells it moves) x
+  // (stencil rows) <= this x (cells a rebuild reads); measured with BM_Recenter.
+  static constexpr double kRecenterBreakEven = 1.0;
   void recomputeCounts(const Box3i& local);
   template <class F>
   void forEachRowSegment(const Box3i& local, F&& f) const;
@@ -495,6 +499,8 @@ class BasicVoxelMap {
   std::vector<std::uint32_t> run_begin_;
   std::vector<std::int32_t> runs_;
   std::vector<std::int32_t> row_buf_;
+  // Scratch of recenter(): occupied cells near the moving faces, (x, y, z) local.
+  std::vector<std::int32_t> moved_;
 
   // Distance field.
   int dist_cells_{0};                 // ceil(distance_max / res)
