@@ -41,6 +41,24 @@ template <class Map>
 GridAstar<Map>::GridAstar(const Map& map, const GridAstarParams& params, std::size_t expected_cells)
     : map_(&map), params_(params) {
   if (Check c = params_.validate(); !c) throw std::invalid_argument(c.message());
+  // The 26 moves in a fixed order (it decides ties through the insertion sequence).
+  int m = 0;
+  for (int k = 0; k < 27; ++k) {
+    if (k == 13) continue;
+    Move& mv = moves_[static_cast<std::size_t>(m++)];
+    mv.d = Vec3i(k / 9 - 1, (k / 3) % 3 - 1, k % 3 - 1);
+    mv.nnz = (mv.d.x() != 0) + (mv.d.y() != 0) + (mv.d.z() != 0);
+    // Every voxel of the block the move crosses: each sub-move of d (its own voxel
+    // included, the start's excluded), as bits x + 3 y + 9 z of the block around it.
+    mv.need = 0;
+    for (int mx = 0; mx <= (mv.d.x() != 0); ++mx)
+      for (int my = 0; my <= (mv.d.y() != 0); ++my)
+        for (int mz = 0; mz <= (mv.d.z() != 0); ++mz) {
+          if (mx + my + mz == 0) continue;
+          const int bit = (mx * mv.d.x() + 1) + 3 * (my * mv.d.y() + 1) + 9 * (mz * mv.d.z() + 1);
+          mv.need |= std::uint32_t{1} << bit;
+        }
+  }
   expected_cells = std::max<std::size_t>(expected_cells, 1024);
   std::size_t cap = 16;
   while (cap < 2 * expected_cells) cap <<= 1;
@@ -185,7 +203,6 @@ Status GridAstar<Map>::search(const Vec3& start, const Vec3& goal, GridPath* out
 
   constexpr double kS2 = 1.4142135623730951, kS3 = 1.7320508075688772;
   const double step_cost[4] = {0.0, r, kS2 * r, kS3 * r};
-  bool block_free[27];
   while (!heap_.empty()) {
     std::pop_heap(heap_.begin(), heap_.end(), cmp);
     const HeapEntry e = heap_.back();
@@ -207,25 +224,13 @@ Status GridAstar<Map>::search(const Vec3& start, const Vec3& goal, GridPath* out
       return finish(Status::kMaxIterations, "GridAstar: expansion bound reached");
     if ((out->expanded & 1023u) == 0 && deadline.expired())
       return finish(Status::kTimeout, "GridAstar: time budget exhausted");
-    for (int k = 0; k < 27; ++k) {
-      const Vec3i d(k / 9 - 1, (k / 3) % 3 - 1, k % 3 - 1);
-      block_free[k] = (k == 13) || traversable(ci + d);
-    }
-    for (int k = 0; k < 27; ++k) {
-      if (k == 13 || !block_free[k]) continue;
-      const Vec3i d(k / 9 - 1, (k / 3) % 3 - 1, k % 3 - 1);
-      const int nnz = (d.x() != 0) + (d.y() != 0) + (d.z() != 0);
-      if (nnz > 1) {
-        // Every voxel of the block the move crosses: each sub-move of d.
-        bool ok = true;
-        for (int mx = 0; mx <= (d.x() != 0) && ok; ++mx)
-          for (int my = 0; my <= (d.y() != 0) && ok; ++my)
-            for (int mz = 0; mz <= (d.z() != 0) && ok; ++mz) {
-              const int kk = (mx * d.x() + 1) * 9 + (my * d.y() + 1) * 3 + (mz * d.z() + 1);
-              ok = block_free[kk];
-            }
-        if (!ok) continue;
-      }
+    // The 3 x 3 x 3 block around the cell in one map query.
+    const auto block = static_cast<std::uint32_t>(
+        detail::voxelBlockMask(*map_, Vec3i(ci - Vec3i::Ones()), 3, r, params_.unknown_is_free));
+    for (const Move& mv : moves_) {
+      if ((block & mv.need) != mv.need) continue;
+      const Vec3i& d = mv.d;
+      const int nnz = mv.nnz;
       const Vec3i ni = ci + d;
       const double ng = cg + step_cost[nnz];
       const std::uint32_t nid = findOrAdd(ni, &added);

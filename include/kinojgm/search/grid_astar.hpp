@@ -5,6 +5,7 @@
 /// geometric grid A* at the map's inflated resolution finds a path"), for the Table I
 /// reproduction, the tests and users.
 
+#include <array>
 #include <cstddef>
 #include <cstdint>
 #include <string>
@@ -71,7 +72,8 @@ struct GridPath {
 /// Memory: the cells touched (g, parent, flags: 24 bytes each), reserved at construction
 /// for `expected_cells` and grown beyond, indexed by a dense array over the window when
 /// it fits GridAstarParams::dense_max_cells, by a hash table otherwise. Cost per
-/// expansion: 26 map queries and the heap. Not thread-safe.
+/// expansion: one 3 x 3 x 3 block query of the map (freeBlockMask when it has one) and
+/// the heap. Not thread-safe.
 template <class Map>
 class GridAstar {
   static_assert(IsSearchMap<Map>::value,
@@ -106,6 +108,12 @@ class GridAstar {
     std::uint32_t seq;
     std::uint32_t cell;
   };
+  /// One of the 26 moves: offset, non-zero axes, and the block bits it needs free.
+  struct Move {
+    Vec3i d{Vec3i::Zero()};
+    int nnz{0};
+    std::uint32_t need{0};
+  };
   bool traversable(const Vec3i& c) const;
   Vec3 centre(const Vec3i& c) const;
   std::uint32_t findOrAdd(const Vec3i& c, bool* added);
@@ -113,6 +121,7 @@ class GridAstar {
 
   const Map* map_;
   GridAstarParams params_;
+  std::array<Move, 26> moves_{};
   std::vector<Cell> cells_;
   std::vector<std::int64_t> keys_;
   std::vector<std::uint32_t> slots_;
