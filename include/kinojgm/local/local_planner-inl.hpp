@@ -253,6 +253,39 @@ bool LocalPlanner<Map, Searcher>::chooseLocalGoal(const Vec3& a, const Vec3& goa
   // G itself when it is within the horizon and free.
   if ((goal - a).norm() <= options_.horizon && inMargin(goal) && map_->isFree(goal, true)) return choose(goal);
 
+  // The hysteresis test below compares the guide's way through the current G' (A ->
+  // G' -> T, T the target G clamped into the window and moved free) with the fresh
+  // guide A -> T. The fresh guide is at least as long as the octile distance between
+  // the voxels of A and T, so when the way through G' passes the test against that
+  // lower bound, it passes against the fresh guide too and G' stays: the fresh guide,
+  // the longest of the three searches, is then not run. (The same decision, except
+  // that a fresh guide proposing G' itself would also have reset the whole-route
+  // failure count.)
+  const double inf = std::numeric_limits<double>::infinity();
+  double first = inf, via = inf;
+  bool have_via = false;
+  Vec3 via_target = a;
+  const double whole_left = has_whole_length_ ? std::max(0.0, whole_length_ - (a - whole_start_).norm()) : 0.0;
+  const auto withinHorizon = [&](double guide_to_goal) {
+    return guide_to_goal <= options_.horizon * (1.0 + options_.goal_switch_ratio) + options_.goal_switch_margin &&
+           whole_left <= options_.horizon * (1.0 + options_.goal_switch_whole_ratio) + options_.goal_switch_margin;
+  };
+  if (usable && freeNear(goal.cwiseMax(lo).cwiseMin(hi), &via_target)) {
+    have_via = true;
+    if (guide_.search(a, local_goal_, &guide_path_) == Status::kOk) {
+      first = guide_path_.length;
+      if (guide_.search(local_goal_, via_target, &guide_path_) == Status::kOk) via = first + guide_path_.length;
+    }
+    const double lower =
+        res * detail::octileDistance(Vec3i(detail::voxelIndex(via_target, 1.0 / res) - detail::voxelIndex(a, 1.0 / res))) *
+        (1.0 - 1e-12);
+    if (withinHorizon(first) && via <= lower * (1.0 + options_.goal_switch_ratio) + options_.goal_switch_margin) {
+      plan->stats.guide_status = Status::kOk;
+      plan->local_goal = local_goal_;
+      return true;
+    }
+  }
+
   // A fresh guide towards G (clamped into the window), then the turned targets.
   Vec3 d = goal - a;
   d.z() = 0.0;
@@ -304,17 +337,17 @@ bool LocalPlanner<Map, Searcher>::chooseLocalGoal(const Vec3& a, const Vec3& goa
     // routes). The fresh G' then lies `horizon` metres along the way instead. The
     // whole-route test has its own, wider ratio, as kinodynamic routes are longer
     // than grid paths.
-    double via = std::numeric_limits<double>::infinity(), first = via;
-    if (std::isfinite(fresh_length) && guide_.search(a, local_goal_, &guide_path_) == Status::kOk) {
-      first = guide_path_.length;
-      if (guide_.search(local_goal_, fresh_target, &guide_path_) == Status::kOk) via = first + guide_path_.length;
+    // (A finite fresh_length comes from the straight target, so via_target is its
+    // fresh_target and the searches above are the ones this test needs.)
+    if (std::isfinite(fresh_length) && !(have_via && (via_target - fresh_target).norm() < 1e-12)) {
+      first = via = inf;
+      if (guide_.search(a, local_goal_, &guide_path_) == Status::kOk) {
+        first = guide_path_.length;
+        if (guide_.search(local_goal_, fresh_target, &guide_path_) == Status::kOk) via = first + guide_path_.length;
+      }
     }
-    const double whole_left = has_whole_length_ ? std::max(0.0, whole_length_ - (a - whole_start_).norm()) : 0.0;
-    const bool within_horizon =
-        first <= options_.horizon * (1.0 + options_.goal_switch_ratio) + options_.goal_switch_margin &&
-        whole_left <= options_.horizon * (1.0 + options_.goal_switch_whole_ratio) + options_.goal_switch_margin;
     if (!std::isfinite(fresh_length) ||
-        (via <= fresh_length * (1.0 + options_.goal_switch_ratio) + options_.goal_switch_margin && within_horizon)) {
+        (via <= fresh_length * (1.0 + options_.goal_switch_ratio) + options_.goal_switch_margin && withinHorizon(first))) {
       plan->local_goal = local_goal_;
       return true;
     }

@@ -20,7 +20,10 @@
 ///    not longer than horizon by more than those ratios, goal_switch_whole_ratio for
 ///    the whole route, and the margin); it is replaced at once when it becomes
 ///    occupied, leaves the window margin, when A comes within refresh_distance of it,
-///    or after `goal_failures` replans in a row found no whole route to it.
+///    or after `goal_failures` replans in a row found no whole route to it. The way
+///    through G' is searched first: when it passes the test against the octile
+///    distance A -> target (a lower bound of any guide's length), G' stays without
+///    the fresh guide, the longest of the three searches.
 /// 2. **Whole route** A -> G' at rest: the searcher with unknown space free (its
 ///    SearchParams copy has unknown_is_free = true), under the disturbance e_f.
 /// 3. **Commit point H and safe route.** The whole route is sampled every
