@@ -52,7 +52,10 @@ LocalPlanner<Map, Searcher>::LocalPlanner(const Map& map, const SearchParams& se
       safe_params_(detail::withUnknown(search, false, options.safe_max_expansions)),
       whole_(map, whole_params_),
       safe_(map, safe_params_),
-      guide_(map, detail::optimisticGuide(options.guide)),
+      // The guide indexes its cells by a dense array over the window (allocated at
+      // the first search), so its hash table only needs room for cells outside a
+      // non-box window: a small table, grown on demand, not 24 MB touched per planner.
+      guide_(map, detail::optimisticGuide(options.guide), std::size_t{1} << 12),
       unknown_(std::max(options.unknown_clearance, 0.0), map.resolution(), options.unknown_blind, options.unknown_ramp) {}
 
 template <class Map, class Searcher>
