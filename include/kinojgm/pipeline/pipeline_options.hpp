@@ -66,7 +66,8 @@ struct PipelineOptions {
   double scan_period{0.1};      ///< Depth camera period [s], >= control_period.
   double vehicle_radius{0.25};  ///< [m], > 0.
   /// Inflation of the second map, where an escape from inside the main margin looks
-  /// for free space [m], in (vehicle_radius, map.inflation].
+  /// for free space [m], in (vehicle_radius, map.inflation]. That map holds the main
+  /// map's occupancy, copied when a rescue or an escape reads it.
   double rescue_inflation{0.3};
   /// Altitude band every route stays in [m] (local/altitude_band.hpp), band_min < band_max.
   double band_min{1.0};
