@@ -658,12 +658,9 @@ Snapshot snapshot(const VoxelMap& map) {
   return s;
 }
 
-TEST(VoxelMapRecenter, CellsInBothWindowsKeepTheirValuesAndCellsThatLeftReadUnknown) {
-  const ObstacleWorld world = smallForest(16.0, 90, 13, {Vec3(0, 0, 1)});
-  VoxelMapParams mp;
-  mp.window_size = Vec3(5.0, 4.0, 2.0);
-  mp.max_range = 3.0;
-  VoxelMap map(mp);
+/// A 360 x 108 deg spherical sensor of 72 x 24 rays and 3 m range: a ring of
+/// observations around a moving centre.
+DepthSensor ringSensor() {
   DepthSensorParams sp;
   sp.model = SensorModel::kSpherical;
   sp.hfov = 2.0 * kPi;
@@ -671,7 +668,16 @@ TEST(VoxelMapRecenter, CellsInBothWindowsKeepTheirValuesAndCellsThatLeftReadUnkn
   sp.width = 72;
   sp.height = 24;
   sp.max_range = 3.0;
-  DepthSensor sensor(sp);
+  return DepthSensor(sp);
+}
+
+TEST(VoxelMapRecenter, CellsInBothWindowsKeepTheirValuesAndCellsThatLeftReadUnknown) {
+  const ObstacleWorld world = smallForest(16.0, 90, 13, {Vec3(0, 0, 1)});
+  VoxelMapParams mp;
+  mp.window_size = Vec3(5.0, 4.0, 2.0);
+  mp.max_range = 3.0;
+  VoxelMap map(mp);
+  DepthSensor sensor = ringSensor();
   DepthScan scan;
   Rng rng(17);
   Vec3 centre(0, 0, 1);
@@ -770,14 +776,7 @@ TEST(VoxelMapRecenter, InflationStaysExactWhetherTheFacesAreSparseOrCrowded) {
   mp.window_size = Vec3(5.0, 4.0, 2.0);
   mp.inflation = 0.45;
   VoxelMap map(mp);
-  DepthSensorParams sp;
-  sp.model = SensorModel::kSpherical;
-  sp.hfov = 2.0 * kPi;
-  sp.vfov = 0.6 * kPi;
-  sp.width = 72;
-  sp.height = 24;
-  sp.max_range = 3.0;
-  DepthSensor sensor(sp);
+  DepthSensor sensor = ringSensor();
   DepthScan scan;
   Rng rng(41);
   Vec3 centre(0, 0, 1);

@@ -561,24 +561,7 @@ void BasicVoxelMap<O>::addStencil(std::size_t i, int delta) {
     flip_lo_ = flip_lo_.cwiseMin(Vec3i(lx, ly, lz));
     flip_hi_ = flip_hi_.cwiseMax(Vec3i(lx, ly, lz));
   }
-  const std::uint32_t inc = static_cast<std::uint32_t>(delta) << 2;  // wraps for -1
-  std::uint32_t* info = info_.data();
-  for (const detail::StencilRow& row : stencil_.rows) {
-    const int ty = ly + row.dy;
-    const int tz = lz + row.dz;
-    if (ty < 0 || ty >= ny_ || tz < 0 || tz >= nz_) continue;
-    const int xa = std::max(0, lx - row.half_width);
-    const int xb = std::min(nx_ - 1, lx + row.half_width);
-    const int count = xb - xa + 1;
-    int sx = xa + shift_x_;
-    sx -= sx >= nx_ ? nx_ : 0;
-    int sy = ty + shift_y_;
-    sy -= sy >= ny_ ? ny_ : 0;
-    std::uint32_t* rowp = info + (static_cast<std::size_t>(tz) * ny_ + sy) * nx_;
-    const int head = std::min(count, nx_ - sx);
-    for (int k = 0; k < head; ++k) rowp[sx + k] += inc;
-    for (int k = 0; k < count - head; ++k) rowp[k] += inc;
-  }
+  addStencilClipped(lx, ly, lz, static_cast<std::uint32_t>(delta) << 2, fullLocal());  // wraps for -1
 }
 
 // Adds inc (delta << 2, wrapping for negative deltas) to the inflation count of the
