@@ -6,7 +6,8 @@
 ///   addDepthScan -> VoxelMap (recentred on the vehicle, seen through the altitude
 ///   band; a second inflation for rescues, copied from it only when it is read)
 ///   -> LocalPlanner<Searcher> (whole / safe / committed routes, e_f-aware search)
-///   -> CorridorDecomposer (polytopes along the committed route) -> Mpc<Residual> (GP-MPC, or the NMPC with NoResidual) -> rotor thrusts;
+///   -> CorridorDecomposer (polytopes along the committed route) -> Mpc<Residual>
+///   (GP-MPC, or the NMPC with NoResidual) -> rotor thrusts;
 ///   addImu / addOdometry -> ExternalForceEstimator (state and e_f, the paper's
 ///   VID-Fusion role; its dynamics include the residual's prediction, so e_f is what
 ///   the learnt model does not explain and the two do not count drag twice).
