@@ -133,6 +133,68 @@ std::uint32_t GridAstar<Map>::findOrAdd(const Vec3i& c, bool* added) {
 }
 
 template <class Map>
+void GridAstar<Map>::heapPlace(std::size_t i, const HeapEntry& e) {
+  heap_[i] = e;
+  cells_[e.cell].heap_pos = static_cast<std::uint32_t>(i);
+}
+
+template <class Map>
+void GridAstar<Map>::siftUp(std::size_t i) {
+  const HeapEntry e = heap_[i];
+  while (i > 0) {
+    const std::size_t parent = (i - 1) / 2;
+    if (!before(e, heap_[parent])) break;
+    heapPlace(i, heap_[parent]);
+    i = parent;
+  }
+  heapPlace(i, e);
+}
+
+template <class Map>
+void GridAstar<Map>::siftDown(std::size_t i) {
+  const HeapEntry e = heap_[i];
+  const std::size_t n = heap_.size();
+  for (;;) {
+    std::size_t c = 2 * i + 1;
+    if (c >= n) break;
+    if (c + 1 < n && before(heap_[c + 1], heap_[c])) ++c;
+    if (!before(heap_[c], e)) break;
+    heapPlace(i, heap_[c]);
+    i = c;
+  }
+  heapPlace(i, e);
+}
+
+template <class Map>
+void GridAstar<Map>::pushHeap(const HeapEntry& e) {
+  heap_.push_back(e);
+  siftUp(heap_.size() - 1);
+}
+
+template <class Map>
+void GridAstar<Map>::updateHeap(std::size_t i, const HeapEntry& e) {
+  const bool earlier = before(e, heap_[i]);
+  heap_[i] = e;
+  if (earlier)
+    siftUp(i);
+  else
+    siftDown(i);
+}
+
+template <class Map>
+typename GridAstar<Map>::HeapEntry GridAstar<Map>::popHeap() {
+  const HeapEntry top = heap_.front();
+  cells_[top.cell].heap_pos = detail::kNoNode;
+  const HeapEntry last = heap_.back();
+  heap_.pop_back();
+  if (!heap_.empty()) {
+    heap_[0] = last;
+    siftDown(0);
+  }
+  return top;
+}
+
+template <class Map>
 GridPath GridAstar<Map>::search(const Vec3& start, const Vec3& goal) {
   GridPath out;
   search(start, goal, &out);
@@ -191,22 +253,15 @@ Status GridAstar<Map>::search(const Vec3& start, const Vec3& goal, GridPath* out
   heap_.clear();
   std::uint32_t seq = 0;
   const double w = params_.heuristic_weight;
-  auto cmp = [](const HeapEntry& a, const HeapEntry& b) {
-    if (a.f != b.f) return a.f > b.f;
-    if (a.g != b.g) return a.g < b.g;
-    return a.seq > b.seq;
-  };
   bool added = false;
   const std::uint32_t s_id = findOrAdd(s_idx, &added);
   cells_[s_id].g = 0.0;
-  heap_.push_back(HeapEntry{w * r * detail::octileDistance(g_idx - s_idx), 0.0, seq++, s_id});
+  pushHeap(HeapEntry{w * r * detail::octileDistance(g_idx - s_idx), 0.0, seq++, s_id});
 
   constexpr double kS2 = 1.4142135623730951, kS3 = 1.7320508075688772;
   const double step_cost[4] = {0.0, r, kS2 * r, kS3 * r};
   while (!heap_.empty()) {
-    std::pop_heap(heap_.begin(), heap_.end(), cmp);
-    const HeapEntry e = heap_.back();
-    heap_.pop_back();
+    const HeapEntry e = popHeap();
     Cell& cur = cells_[e.cell];
     if (cur.closed || e.g > cur.g) continue;
     cur.closed = true;
@@ -238,8 +293,11 @@ Status GridAstar<Map>::search(const Vec3& start, const Vec3& goal, GridPath* out
       if (n.closed || ng >= n.g) continue;
       n.g = ng;
       n.parent = cid;
-      heap_.push_back(HeapEntry{ng + w * r * detail::octileDistance(g_idx - ni), ng, seq++, nid});
-      std::push_heap(heap_.begin(), heap_.end(), cmp);
+      const HeapEntry ne{ng + w * r * detail::octileDistance(g_idx - ni), ng, seq++, nid};
+      if (n.heap_pos == detail::kNoNode)
+        pushHeap(ne);
+      else
+        updateHeap(n.heap_pos, ne);  // its one entry moves (decrease-key), with a new seq
     }
   }
   return finish(Status::kNoPath, "GridAstar: goal not reachable");
