@@ -244,7 +244,15 @@ Status GridAstar<Map>::search(const Vec3& start, const Vec3& goal, GridPath* out
     const double total = static_cast<double>(n.x()) * n.y() * n.z();
     if (total <= static_cast<double>(params_.dense_max_cells)) {
       const auto size = static_cast<std::size_t>(total);
-      if (dense_index_.size() < size) dense_index_.assign(size, detail::kNoNode);
+      // Grown with one more voxel per axis than needed: the same window probed from
+      // another start or after a recentre can round to one voxel more along an axis,
+      // and every growth refills the whole array (5-7 ms of a 20 x 20 m guide search
+      // that expands a few hundred cells).
+      if (dense_index_.size() < size) {
+        const double padded = static_cast<double>(n.x() + 1) * (n.y() + 1) * (n.z() + 1);
+        const auto cap = padded <= static_cast<double>(params_.dense_max_cells) ? static_cast<std::size_t>(padded) : size;
+        dense_index_.assign(cap, detail::kNoNode);
+      }
       dense_lo_ = ilo;
       dense_n_ = n;
       dense_ = true;
