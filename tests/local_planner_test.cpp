@@ -341,6 +341,61 @@ TEST(LocalPlanner, KinematicFlightsThroughUnknownForestsStayClearAndReachTheGoal
   }
 }
 
+TEST(LocalPlanner, PrepareThenReplanGivesTheSamePlansAsReplanAlone) {
+  // Two planners on two maps fed the same scans: one replans in one call, the other
+  // chooses G' with prepare() first (as the Pipeline does a step earlier). Every plan
+  // must be the same; a prepare() for other inputs must be ignored.
+  ForestParams fp;
+  fp.num_obstacles = 249;
+  fp.seed = 2;
+  const Vec3 start(-17, -17, 1.5), goal(17, 17, 1.5);
+  fp.clear_zones = {start, goal};
+  const ObstacleWorld world = *makeRandomForest(fp);
+  VoxelMap map_a(mapParams()), map_b(mapParams());
+  const Band band_a(map_a, 1.0, 2.4), band_b(map_b, 1.0, 2.4);
+  DepthSensorParams dp;
+  dp.width = 80;
+  dp.height = 60;
+  DepthSensor sensor(dp);
+  LocalPlanner<Band, KinoJss<Band>> alone(band_a, searchParams()), split(band_b, searchParams());
+  const Vec3 e_f(0, 2, 0);
+  RouteSample x{start, Vec3::Zero(), Vec3::Zero(), Vec3::Zero()};
+  double yaw = std::atan2(goal.y() - start.y(), goal.x() - start.x());
+  int replans = 0, prepared_guides = 0;
+  const double dt = 0.05;
+  for (int step = 0; step * dt < 25.0 && (x.p - goal).norm() > 0.5; ++step) {
+    const double t = step * dt;
+    if (step % 2 == 0) {
+      const Vec3 to = alone.plan().look - x.p;
+      if (alone.hasCommitted() && to.head<2>().norm() > 0.5) yaw = std::atan2(to.y(), to.x());
+      look(world, sensor, map_a, x.p, yaw);
+      look(world, sensor, map_b, x.p, yaw);
+    }
+    ASSERT_EQ(alone.replanDue(t), split.replanDue(t)) << "t " << t;
+    if (alone.replanDue(t)) {
+      const KinoState s{x.p, x.v};
+      if (replans % 3 == 2) split.prepare(t + dt, s, goal);  // another time: must be ignored
+      split.prepare(t, s, goal);
+      if (replans % 3 == 1) split.prepare(t, s, goal + Vec3(1, 0, 0));  // replaced by other inputs
+      const LocalPlan& a = alone.replan(t, s, goal, e_f);
+      const LocalPlan& b = split.replan(t, s, goal, e_f);
+      ++replans;
+      if (replans % 3 != 2) prepared_guides += b.stats.guide_searches;
+      ASSERT_EQ(a.status, b.status) << "t " << t << ": " << a.message << " / " << b.message;
+      ASSERT_EQ(a.local_goal, b.local_goal) << "t " << t;
+      ASSERT_EQ(a.stats.guide_status, b.stats.guide_status) << "t " << t;
+      ASSERT_EQ(a.stats.guide_searches, b.stats.guide_searches) << "t " << t;
+      ASSERT_EQ(a.stats.goal_moved, b.stats.goal_moved) << "t " << t;
+      ASSERT_EQ(a.committed.duration(), b.committed.duration()) << "t " << t;
+      for (double u = 0.0; u <= a.committed.duration(); u += 0.1)
+        ASSERT_EQ(a.committed.sample(u).p, b.committed.sample(u).p) << "t " << t << " u " << u;
+    }
+    x = alone.committedReference(t + dt);
+  }
+  EXPECT_GT(replans, 15);
+  EXPECT_GT(prepared_guides, 5);  // the guide did run in the prepared replans
+}
+
 TEST(LocalPlanner, AWallAppearingAheadStopsTheVehicleInKnownFreeSpace) {
   // A wall across the whole world, 12 m ahead: unknown until the camera sees it.
   ObstacleWorld world(Aabb{Vec3(-30, -30, -1), Vec3(30, 30, 5)});

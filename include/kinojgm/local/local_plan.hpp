@@ -21,6 +21,10 @@ struct LocalPlanStats {
   std::size_t expanded{0};            ///< Search nodes expanded, all searches of the replan.
   bool goal_moved{false};             ///< G' was chosen anew in this replan.
   double time_s{0.0};                 ///< Wall time of the replan [s] (reported, never decided on).
+  double guide_time_s{0.0};           ///< Of which choosing G' (the guide searches) [s].
+  int guide_searches{0};              ///< GridAstar searches run to choose G'.
+  std::size_t guide_expanded{0};      ///< Cells they expanded.
+  double whole_time_s{0.0};           ///< Of which the whole-route search [s].
 };
 
 /// The result of LocalPlanner::replan().

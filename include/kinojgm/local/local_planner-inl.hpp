@@ -60,6 +60,7 @@ LocalPlanner<Map, Searcher>::LocalPlanner(const Map& map, const SearchParams& se
 
 template <class Map, class Searcher>
 void LocalPlanner<Map, Searcher>::reset() {
+  prepared_.valid = false;
   has_committed_ = false;
   committed_is_brake_ = false;
   has_local_goal_ = false;
@@ -275,9 +276,9 @@ bool LocalPlanner<Map, Searcher>::chooseLocalGoal(const Vec3& a, const Vec3& goa
   };
   if (usable && freeNear(goal.cwiseMax(lo).cwiseMin(hi), &via_target)) {
     have_via = true;
-    if (guide_.search(a, local_goal_, &guide_path_) == Status::kOk) {
+    if (guideSearch(a, local_goal_, plan) == Status::kOk) {
       first = guide_path_.length;
-      if (guide_.search(local_goal_, via_target, &guide_path_) == Status::kOk) via = first + guide_path_.length;
+      if (guideSearch(local_goal_, via_target, plan) == Status::kOk) via = first + guide_path_.length;
     }
     const double lower =
         res * detail::octileDistance(Vec3i(detail::voxelIndex(via_target, 1.0 / res) - detail::voxelIndex(a, 1.0 / res))) *
@@ -304,7 +305,7 @@ bool LocalPlanner<Map, Searcher>::chooseLocalGoal(const Vec3& a, const Vec3& goa
     target = target.cwiseMax(lo).cwiseMin(hi);
     Vec3 free_target;
     if (!freeNear(target, &free_target)) continue;
-    const Status st = guide_.search(a, free_target, &guide_path_);
+    const Status st = guideSearch(a, free_target, plan);
     plan->stats.guide_status = st;
     if (st == Status::kStartInCollision || st == Status::kOutOfBounds || st == Status::kInvalidArgument) break;
     if (st != Status::kOk || guide_path_.points.empty()) continue;
@@ -344,9 +345,9 @@ bool LocalPlanner<Map, Searcher>::chooseLocalGoal(const Vec3& a, const Vec3& goa
     // fresh_target and the searches above are the ones this test needs.)
     if (std::isfinite(fresh_length) && !(have_via && (via_target - fresh_target).norm() < 1e-12)) {
       first = via = inf;
-      if (guide_.search(a, local_goal_, &guide_path_) == Status::kOk) {
+      if (guideSearch(a, local_goal_, plan) == Status::kOk) {
         first = guide_path_.length;
-        if (guide_.search(local_goal_, fresh_target, &guide_path_) == Status::kOk) via = first + guide_path_.length;
+        if (guideSearch(local_goal_, fresh_target, plan) == Status::kOk) via = first + guide_path_.length;
       }
     }
     if (!std::isfinite(fresh_length) ||
@@ -359,6 +360,62 @@ bool LocalPlanner<Map, Searcher>::chooseLocalGoal(const Vec3& a, const Vec3& goa
 }
 
 template <class Map, class Searcher>
+Status LocalPlanner<Map, Searcher>::guideSearch(const Vec3& from, const Vec3& to, LocalPlan* plan) {
+  const Status st = guide_.search(from, to, &guide_path_);
+  ++plan->stats.guide_searches;
+  plan->stats.guide_expanded += guide_path_.expanded;
+  return st;
+}
+
+template <class Map, class Searcher>
+void LocalPlanner<Map, Searcher>::discardPrepared() {
+  if (!prepared_.valid) return;
+  const auto& g = prepared_.goal_state;
+  goal_ = g.goal;
+  local_goal_ = g.local_goal;
+  has_local_goal_ = g.has_local_goal;
+  whole_failures_ = g.whole_failures;
+  has_whole_length_ = g.has_whole_length;
+  prepared_.valid = false;
+}
+
+template <class Map, class Searcher>
+KinoState LocalPlanner<Map, Searcher>::planStart(double t, const KinoState& state, bool* on_route) const {
+  *on_route = has_committed_ && (committedReference(t).p - state.p).norm() <= options_.max_deviation;
+  if (!*on_route) return state;
+  const RouteSample ra = committedReference(t + options_.latency);
+  return KinoState{ra.p, ra.v};
+}
+
+template <class Map, class Searcher>
+void LocalPlanner<Map, Searcher>::prepare(double t, const KinoState& state, const Vec3& goal) {
+  discardPrepared();
+  if (!std::isfinite(t) || !state.p.allFinite() || !state.v.allFinite() || !goal.allFinite() ||
+      !options_.bounds.contains(goal))
+    return;
+  Stopwatch clock;
+  bool on_route = false;
+  const KinoState a = planStart(t, state, &on_route);
+  Prepared& saved = prepared_;  // the G' state before the choice, restored if it is not used
+  saved.goal_state = {goal_, local_goal_, has_local_goal_, whole_failures_, has_whole_length_};
+  LocalPlan& scratch = prepare_scratch_;
+  scratch.stats = LocalPlanStats{};
+  Prepared& pre = prepared_;
+  pre.ok = chooseLocalGoal(a.p, goal, &scratch);
+  pre.guide_status = scratch.stats.guide_status;
+  pre.goal_moved = scratch.stats.goal_moved;
+  pre.guide_searches = scratch.stats.guide_searches;
+  pre.guide_expanded = scratch.stats.guide_expanded;
+  pre.local_goal = scratch.local_goal;
+  pre.t = t;
+  pre.p = state.p;
+  pre.v = state.v;
+  pre.goal = goal;
+  pre.time_s = clock.seconds();
+  pre.valid = true;
+}
+
+template <class Map, class Searcher>
 const LocalPlan& LocalPlanner<Map, Searcher>::replan(double t, const KinoState& state, const Vec3& goal,
                                                        const Vec3& e_f) {
   Stopwatch clock;
@@ -368,10 +425,11 @@ const LocalPlan& LocalPlanner<Map, Searcher>::replan(double t, const KinoState& 
   plan.replaced = plan.safe_fallback = plan.emergency_brake = false;
   plan.whole.reset(state.p);
   plan.safe.reset(state.p);
+  double prepared_s = 0.0;  // prepare()'s time, when its G' is used
   auto finish = [&](Status status, std::string message) -> const LocalPlan& {
     plan.status = status;
     plan.message = std::move(message);
-    plan.stats.time_s = clock.seconds();
+    plan.stats.time_s = prepared_s + clock.seconds();
     return plan;
   };
   if (!std::isfinite(t) || !state.p.allFinite() || !state.v.allFinite() || !goal.allFinite() || !e_f.allFinite())
@@ -380,17 +438,13 @@ const LocalPlan& LocalPlanner<Map, Searcher>::replan(double t, const KinoState& 
     return finish(Status::kInvalidArgument, "LocalPlanner::replan: goal outside the bounds");
 
   // The plan start A: where the committed route will be when the plan takes effect.
-  const bool on_route =
-      has_committed_ && (committedReference(t).p - state.p).norm() <= options_.max_deviation;
+  bool on_route = false;
+  const KinoState a = planStart(t, state, &on_route);
   Route prefix;
-  KinoState a = state;
-  if (on_route) {
+  if (on_route)
     prefix = committed_.slice(t - committed_t0_, t + options_.latency - committed_t0_);
-    const RouteSample ra = committedReference(t + options_.latency);
-    a = KinoState{ra.p, ra.v};
-  } else {
+  else
     prefix.reset(state.p, state.v);
-  }
   const Vec3& vehicle = state.p;
   const double t_a = t + (on_route ? options_.latency : 0.0);
 
@@ -399,12 +453,31 @@ const LocalPlan& LocalPlanner<Map, Searcher>::replan(double t, const KinoState& 
   Vec3 last_safe = a.p;  // the failed whole route's last safe point, for the fallback
   bool have_last_safe = false;
   plan.look = goal;
-  if (!chooseLocalGoal(a.p, goal, &plan)) {
+  Stopwatch phase_clock;
+  bool have_goal = false;
+  const Prepared& pre = prepared_;
+  if (pre.valid && pre.t == t && pre.p == state.p && pre.v == state.v && pre.goal == goal) {
+    have_goal = pre.ok;  // chosen by prepare(): the planner's G' state is already updated
+    plan.stats.guide_status = pre.guide_status;
+    plan.stats.goal_moved = pre.goal_moved;
+    plan.stats.guide_searches = pre.guide_searches;
+    plan.stats.guide_expanded = pre.guide_expanded;
+    if (pre.ok) plan.local_goal = pre.local_goal;  // (a failed choice leaves it, as below)
+    plan.stats.guide_time_s = prepared_s = pre.time_s;
+    prepared_.valid = false;
+  } else {
+    discardPrepared();  // a choice for other inputs: as if prepare() had not run
+    have_goal = chooseLocalGoal(a.p, goal, &plan);
+    plan.stats.guide_time_s = phase_clock.seconds();
+  }
+  if (!have_goal) {
     failure = plan.stats.guide_status == Status::kStartInCollision ? Status::kStartInCollision : Status::kNoPath;
     why = std::string("no local goal: the guide towards G failed (") + std::string(toString(plan.stats.guide_status)) + ")";
   } else {
     plan.look = plan.local_goal;
+    phase_clock.reset();
     const Status ws = whole_.search(a, KinoState{plan.local_goal, Vec3::Zero()}, e_f, &result_);
+    plan.stats.whole_time_s = phase_clock.seconds();
     plan.stats.whole_status = ws;
     plan.stats.expanded += result_.stats.expanded;
     if (ws != Status::kOk) {

@@ -112,6 +112,16 @@ class LocalPlanner {
   /// plan (also kept, see plan()); the committed route it holds is what the vehicle
   /// must follow from t on (committedReference()).
   const LocalPlan& replan(double t, const KinoState& state, const Vec3& goal, const Vec3& e_f);
+  /// Optional first part of replan(t, state, goal, e_f): chooses G' (the guide
+  /// searches, often the larger part of a replan's time) and keeps the choice for the
+  /// next replan() with the same t, state and goal, which then starts with the whole
+  /// route: the same plan as replan() alone, its work split so that a caller can run
+  /// the two parts in different control steps. The map must not change in between. A
+  /// replan() with other inputs or a second prepare() discard the choice, and the
+  /// planner's G' state goes back to what it was before it (so they plan as if it had
+  /// not run); reset() discards it too. Non-finite input does nothing (replan() reports
+  /// it).
+  void prepare(double t, const KinoState& state, const Vec3& goal);
 
   /// The last replan's result.
   const LocalPlan& plan() const { return plan_; }
@@ -147,6 +157,13 @@ class LocalPlanner {
  private:
   bool isSafePoint(const Vec3& p, const Vec3& vehicle) const;
   bool chooseLocalGoal(const Vec3& a, const Vec3& goal, LocalPlan* plan);
+  /// Undoes an unused prepare(): the G' state goes back to what it was before it.
+  void discardPrepared();
+  /// One guide search into guide_path_, counted in plan's stats.
+  Status guideSearch(const Vec3& from, const Vec3& to, LocalPlan* plan);
+  /// Where a plan from the state at t starts: on the committed route at t + latency,
+  /// or at the measured state when off it (`*on_route`).
+  KinoState planStart(double t, const KinoState& state, bool* on_route) const;
   bool straightBrake(const RouteSample& h, const Vec3& e_f, const Vec3& vehicle, Route* out) const;
   bool safeRoute(const RouteSample& h, const Vec3& s_goal, const Vec3& e_f, const Vec3& vehicle, Route* out,
                  LocalPlan* plan);
@@ -178,6 +195,27 @@ class LocalPlanner {
   double whole_length_{0.0};
   Vec3 whole_start_{Vec3::Zero()};
   double last_replan_{-std::numeric_limits<double>::infinity()};
+  // prepare()'s choice of G', for the replan() with the same inputs.
+  struct Prepared {
+    bool valid{false};
+    double t{0.0};
+    Vec3 p{Vec3::Zero()}, v{Vec3::Zero()}, goal{Vec3::Zero()};
+    bool ok{false};
+    Status guide_status{Status::kOk};
+    bool goal_moved{false};
+    int guide_searches{0};
+    std::size_t guide_expanded{0};
+    Vec3 local_goal{Vec3::Zero()};
+    double time_s{0.0};
+    struct GoalState {
+      Vec3 goal{Vec3::Zero()}, local_goal{Vec3::Zero()};
+      bool has_local_goal{false};
+      int whole_failures{0};
+      bool has_whole_length{false};
+    } goal_state;  ///< The G' state before the choice.
+  };
+  Prepared prepared_;
+  LocalPlan prepare_scratch_;
   int emergency_brakes_{0};
   std::vector<double> scratch_;  ///< (time, arc length) of the whole route's safe samples.
 };
