@@ -65,8 +65,9 @@ TEST(Pipeline, TheSameFlightTwiceGivesTheSameLogBitForBit) {
 
 TEST(Pipeline, AReplanOnTheWorkerThreadGivesTheSameFlightAsInTheStep) {
   // The replan timing contract: a replan started at t takes effect at t + latency
-  // whether it ran on the worker or inside the step, so the flights agree bit for bit
-  // (the worker's inputs are fixed at its start, scans are queued meanwhile).
+  // whether it ran on the worker or, spread over the steps, inline, so the flights
+  // agree bit for bit (the cycle's inputs are fixed at its start, scans are queued
+  // meanwhile).
   FlightScenario s = shortScenario(3);
   s.time_limit = 12.0;
   s.record = true;  // the runner reads plan() and map() on replan steps
@@ -91,6 +92,38 @@ TEST(Pipeline, AReplanOnTheWorkerThreadGivesTheSameFlightAsInTheStep) {
   const double period = in_step.control_period;
   const std::size_t lag = static_cast<std::size_t>(std::lround(in_step.local.latency / period));
   for (std::size_t i = 0; i + lag < a->log.size() && i < lag; ++i) EXPECT_FALSE(a->log[i].replanned) << "sample " << i;
+}
+
+TEST(Pipeline, InlineCyclesInsertTheScansAndPlanInDifferentSteps) {
+  // Without the worker, a cycle with latency two periods inserts its scans in the step
+  // after it starts and plans in the step where it takes effect, so no step pays for
+  // both (the flight is the worker's, bit for bit: the test above).
+  PipelineOptions o = wu2021Preset();
+  o.local.latency = 0.1;
+  Pipeline<VoxelMap, KinoJss<AltitudeBandMap<VoxelMap>>, NoResidual> p(o, QuadrotorParams{});
+  ASSERT_TRUE(p.reset(QuadrotorModel<double>::hoverState(Vec3(0, 0, 1.5)), 0.0));
+  ASSERT_TRUE(p.setGoal(Vec3(8, 0, 1.5)));
+  std::vector<Vec3> wall;
+  for (double y = -1.0; y <= 1.0; y += 0.05)
+    for (double z = 1.0; z <= 2.0; z += 0.05) wall.emplace_back(3.02, y, z);
+  const Vec3 in_wall(3.02, 0.0, 1.5);
+  ASSERT_TRUE(p.addDepthScan(Vec3(0, 0, 1.5), wall));
+  EXPECT_TRUE(p.map().isFree(in_wall, true));  // queued for the next cycle
+
+  EXPECT_FALSE(p.step(0.0).replanned);  // the cycle starts: nothing done yet
+  EXPECT_TRUE(p.replanInFlight());
+  EXPECT_TRUE(p.map().isFree(in_wall, true));
+  EXPECT_FALSE(p.planner().hasCommitted());
+
+  EXPECT_FALSE(p.step(0.05).replanned);  // its scans go in, no planning
+  EXPECT_FALSE(p.map().isFree(in_wall, true));
+  EXPECT_FALSE(p.planner().hasCommitted());
+
+  const PipelineStep& out = p.step(0.1);  // it plans and takes effect
+  EXPECT_TRUE(out.replanned);
+  EXPECT_TRUE(p.planner().hasCommitted());
+  EXPECT_EQ(out.map.status, Status::kOk);
+  EXPECT_GT(p.counters().replans, 0);
 }
 
 TEST(Pipeline, AWorkerThreadWithoutLatencyIsRejected) {

@@ -230,26 +230,75 @@ void Pipeline<Map, Searcher, Residual>::startCycle(double t, const KinoState& s,
   c.replanned = c.escaped = c.new_route = c.new_look = false;
   c.map = c.planner = c.corridor_report = StageReport{};
   c.counters = Counters{};
+  c.phase = 0;
+  c.next_scan = 0;
   if (options_.replan_thread) {
     try {
       worker_ = std::thread([this] { runCycle(); });
       return;
     } catch (const std::system_error&) {
-      // No thread to be had: the same cycle in this step (the flight does not change).
+      // No thread to be had: the same cycle in the steps (the flight does not change).
     }
   }
-  runCycle();
+  // Inline with latency > 0: the phases run in the following steps (advanceCycle).
+  if (options_.local.latency <= 0.0) runCycle();
+}
+
+template <class Map, class Searcher, class Residual>
+void Pipeline<Map, Searcher, Residual>::advanceCycle(bool finish) {
+  Cycle& c = cycle_;
+  if (worker_.joinable()) return;  // the worker runs the whole cycle
+  while (c.phase == 0) {
+    cycleInsert(1);  // one scan per step
+    if (!finish) return;
+  }
+  if (c.phase == 1) {
+    cycleGoal();
+    if (!finish) return;
+  }
+  if (c.phase == 2) cyclePlan();
 }
 
 template <class Map, class Searcher, class Residual>
 void Pipeline<Map, Searcher, Residual>::runCycle() {
-  // Runs on the worker with replan_thread: touches the maps, the planners, the
-  // decomposer, escape_until_, planned_route_ and cycle_'s outputs only.
+  cycleInsert(cycle_.scans.size());
+  cycleGoal();
+  cyclePlan();
+}
+
+template <class Map, class Searcher, class Residual>
+void Pipeline<Map, Searcher, Residual>::cycleInsert(std::size_t count) {
+  // Runs on the worker with replan_thread (as cycleGoal and cyclePlan): touches the
+  // maps, the planners, the decomposer, escape_until_, planned_route_ and cycle_'s
+  // outputs only.
   Cycle& c = cycle_;
-  for (const QueuedScan& q : c.scans) insertScan(q.origin, q.points, &c.map);
+  for (; count > 0 && c.next_scan < c.scans.size(); --count, ++c.next_scan) {
+    const QueuedScan& q = c.scans[c.next_scan];
+    insertScan(q.origin, q.points, &c.map);
+  }
+  if (c.next_scan < c.scans.size()) return;
   c.scans.clear();
-  if (!c.have_goal) return;
-  if (planned_route_ && !(c.t >= escape_until_ && planner_.replanDue(c.t))) return;
+  c.next_scan = 0;
+  c.phase = 1;
+}
+
+template <class Map, class Searcher, class Residual>
+void Pipeline<Map, Searcher, Residual>::cycleGoal() {
+  Cycle& c = cycle_;
+  c.phase = 2;
+  c.plan_due = c.have_goal && (!planned_route_ || (c.t >= escape_until_ && planner_.replanDue(c.t)));
+  c.prepare_time_s = 0.0;
+  if (!c.plan_due) return;
+  Stopwatch sw;
+  planner_.prepare(c.t, c.s, c.goal);  // G', for the replan in cyclePlan
+  c.prepare_time_s = sw.seconds();
+}
+
+template <class Map, class Searcher, class Residual>
+void Pipeline<Map, Searcher, Residual>::cyclePlan() {
+  Cycle& c = cycle_;
+  c.phase = 3;
+  if (!c.plan_due) return;
   Stopwatch sw;
   const double t = c.t;
   const KinoState& s = c.s;
@@ -314,7 +363,7 @@ void Pipeline<Map, Searcher, Residual>::runCycle() {
     c.new_look = true;
   }
   c.plan = plan;
-  c.planner.time_s = sw.seconds();
+  c.planner.time_s = c.prepare_time_s + sw.seconds();
 }
 
 template <class Map, class Searcher, class Residual>
@@ -385,7 +434,11 @@ const PipelineStep& Pipeline<Map, Searcher, Residual>::step(double t) {
   const Vec3 v = state_.template segment<3>(3);
 
   // The planning cycle: adopt the one in flight when it takes effect, start the next.
-  if (cycle_.active && t >= cycle_.t_adopt - 1e-9) adoptCycle();
+  if (cycle_.active) {
+    const bool due = t >= cycle_.t_adopt - 1e-9;
+    advanceCycle(due);  // inline: the cycle's next phase, all that is left when due
+    if (due) adoptCycle();
+  }
   if (!cycle_.active) {
     startCycle(t, KinoState{p, v}, e_plan);
     if (options_.local.latency <= 0.0) adoptCycle();  // takes effect at once

@@ -32,9 +32,15 @@
 /// t + latency (the new committed route keeps the old one up to there, so the switch
 /// is seamless); with `replan_thread` the cycle runs on a worker thread meanwhile, which
 /// takes the map and the planning out of the control step (step() then costs the
-/// estimator and the MPC), and without it inside the step that starts it. Both give the
-/// same flight bit for bit: the cycle's inputs are fixed when it starts and nothing
-/// depends on when it finishes (step() waits for it at the adoption time if it is
+/// estimator and the MPC), and without it the cycle's work is spread over the steps
+/// until it takes effect, one part per step: each queued scan goes into the maps in a
+/// step of its own, then G' is chosen (LocalPlanner::prepare, the guide searches), and
+/// the rest of the replan runs in the step where the cycle takes effect; what is left
+/// when fewer steps remain runs there too. With scans at 10 Hz and control at 20 Hz,
+/// latency = 4 control periods gives every part its own step (2 scans, the guide, the
+/// rest), so no step pays for two. Both give the same
+/// flight bit for bit: the cycle's inputs are fixed when it starts and nothing depends
+/// on when its phases run (step() waits for the worker at the adoption time if it is
 /// late). The maps and the planners belong to the cycle: read map() and planner() only
 /// after waitForReplan() (or when replanInFlight() is false); plan() is the adopted
 /// plan and may be read at any time.
@@ -188,6 +194,14 @@ class Pipeline {
   void syncRescueMap();
   void startCycle(double t, const KinoState& s, const Vec3& e_plan);
   void runCycle();  // the worker's part: maps, planners, decomposer, nothing of the control side
+  /// The cycle's phases: the queued scans into the maps (`count` of them, the next
+  /// ones); whether a replan is due and, if so, its G' (LocalPlanner::prepare); the rest
+  /// of the replan.
+  void cycleInsert(std::size_t count);
+  void cycleGoal();
+  void cyclePlan();
+  /// Inline (no worker): runs the cycle's next phase, or every phase left when `finish`.
+  void advanceCycle(bool finish);
   void adoptCycle();
 
   struct QueuedScan {
@@ -198,6 +212,10 @@ class Pipeline {
   /// what it decided, applied when it takes effect.
   struct Cycle {
     bool active{false};
+    int phase{0};  ///< 0 started, 1 scans inserted, 2 G' chosen, 3 planned.
+    std::size_t next_scan{0};  ///< Scans inserted so far (phase 0).
+    bool plan_due{false};
+    double prepare_time_s{0.0};
     double t{0.0}, t_adopt{0.0};
     KinoState s{};
     Vec3 goal{Vec3::Zero()};
