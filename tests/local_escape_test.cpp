@@ -158,6 +158,36 @@ TEST(UnknownClearance, FlagsPointsNearUnknownVoxelsAndOnlyThose) {
   EXPECT_EQ(uc.stencilSize(), expected);
 }
 
+TEST(UnknownClearance, TheMemoizedCheckAnswersAsTheDirectOneForEveryRadius) {
+  // isClearAt() through a memo of unknownGap() per voxel against the direct stencil
+  // walk: random points in a few hundred voxels, random vehicle distances (so ramped
+  // radii), unknown voxels added between rounds (the memo cleared then), with a memo
+  // that holds them all and one of 2^4 slots that are overwritten all the time.
+  Trunk s;
+  const UnknownClearance uc(0.3, s.map.resolution(), 0.5, 1.0);
+  UnknownClearance::Memo big(12), small(4);
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> u(-0.3, 0.3), d(0.0, 2.0);
+  const Vec3 base(2.0, 2.0, 2.0);
+  int refused = 0, cleared = 0;
+  for (int round = 0; round < 6; ++round) {
+    ASSERT_TRUE(s.map.setState(s.map.toIndex(base + 2.0 * Vec3(u(rng), u(rng), u(rng))), CellState::kUnknown));
+    big.clear();  // the map changed
+    small.clear();
+    for (int trial = 0; trial < 1000; ++trial) {
+      const Vec3 p = base + Vec3(u(rng), u(rng), u(rng));
+      const double from_vehicle = d(rng);
+      const bool direct = uc.isClearAt(s.map, p, from_vehicle);
+      EXPECT_EQ(uc.isClearAt(s.map, p, from_vehicle, &big), direct) << "round " << round << " trial " << trial;
+      EXPECT_EQ(uc.isClearAt(s.map, p, from_vehicle, &small), direct) << "round " << round << " trial " << trial;
+      refused += !direct;
+      cleared += direct && from_vehicle > 1.5;
+    }
+  }
+  EXPECT_GT(refused, 300);
+  EXPECT_GT(cleared, 300);
+}
+
 TEST(UnknownClearance, ClearAroundAgreesWithABruteForceOverVoxelCentres) {
   // isClearAround() against the definition, evaluated over every voxel of a box: no
   // unknown voxel centre within the radius of p unless within the exempt radius of e.

@@ -102,7 +102,15 @@ bool LocalPlanner<Map, Searcher>::replanDue(double t) const {
 template <class Map, class Searcher>
 bool LocalPlanner<Map, Searcher>::isSafePoint(const Vec3& p, const Vec3& vehicle) const {
   if (!map_->isFree(p, false)) return false;
-  return options_.unknown_clearance <= 0.0 || unknown_.isClearAt(*map_, p, (p - vehicle).norm());
+  return options_.unknown_clearance <= 0.0 || unknownClearAt(p, (p - vehicle).norm());
+}
+
+template <class Map, class Searcher>
+bool LocalPlanner<Map, Searcher>::unknownClearAt(const Vec3& p, double from_vehicle) const {
+  // Within a replan the map does not change: the memo answers the many checks of the
+  // same voxels (every commit point H re-checks the same stretch of the whole route).
+  return memo_on_ ? unknown_.isClearAt(*map_, p, from_vehicle, &unknown_memo_)
+                  : unknown_.isClearAt(*map_, p, from_vehicle);
 }
 
 template <class Map, class Searcher>
@@ -122,7 +130,7 @@ Check LocalPlanner<Map, Searcher>::checkSafe(const Route& route, const Vec3& veh
     const double s = std::min(u, route.duration());
     const Vec3 p = route.sample(s).p;
     if (!map_->isFree(p, false)) return fail("leaves known free space", s);
-    if (options_.unknown_clearance > 0.0 && !unknown_.isClearAt(*map_, p, (p - vehicle).norm()))
+    if (options_.unknown_clearance > 0.0 && !unknownClearAt(p, (p - vehicle).norm()))
       return fail("comes within the unknown-space clearance", s);
     if (s >= route.duration()) break;
   }
@@ -421,6 +429,12 @@ const LocalPlan& LocalPlanner<Map, Searcher>::replan(double t, const KinoState& 
   Stopwatch clock;
   LocalPlan& plan = plan_;
   last_replan_ = t;
+  unknown_memo_.clear();  // the map may have changed since the last replan
+  struct MemoScope {
+    bool* on;
+    ~MemoScope() { *on = false; }
+  } memo_scope{&memo_on_};
+  memo_on_ = true;
   plan.stats = LocalPlanStats{};
   plan.replaced = plan.safe_fallback = plan.emergency_brake = false;
   plan.whole.reset(state.p);

@@ -156,6 +156,7 @@ class LocalPlanner {
 
  private:
   bool isSafePoint(const Vec3& p, const Vec3& vehicle) const;
+  bool unknownClearAt(const Vec3& p, double from_vehicle) const;
   bool chooseLocalGoal(const Vec3& a, const Vec3& goal, LocalPlan* plan);
   /// Undoes an unused prepare(): the G' state goes back to what it was before it.
   void discardPrepared();
@@ -178,6 +179,10 @@ class LocalPlanner {
   Searcher safe_;
   GridAstar<Map> guide_;
   UnknownClearance unknown_;
+  /// unknownGap() per voxel, valid during one replan (memo_on_); outside it (checkSafe()
+  /// called by a user after the map changed) the checks go to the map.
+  mutable UnknownClearance::Memo unknown_memo_{12};
+  mutable bool memo_on_{false};
   GridPath guide_path_;
   SearchResult result_;
   LocalPlan plan_;

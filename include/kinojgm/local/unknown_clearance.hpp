@@ -24,6 +24,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <limits>
 #include <vector>
 
 #include "kinojgm/core/types.hpp"
@@ -32,14 +34,6 @@
 
 namespace kinojgm {
 
-/// Stencil query "is any voxel within radius of p unknown (or outside the window)?".
-///
-/// Near the vehicle the radius is ramped down: no check within `blind` of it, then
-/// radius * (d - blind) / ramp up to the full radius at distance d = blind + ramp. A
-/// depth camera's frustum is narrow close to the lens (at 0.3 m the 60 deg vertical
-/// field of view spans 0.35 m) and the voxels around the vehicle itself are often never
-/// observed (behind and beside the lens), while the vehicle is there already and the
-/// space was in front of the camera on the way.
 class UnknownClearance {
  public:
   /// Voxels whose cube comes within `radius` [m] of the centre voxel's cube (a
@@ -60,6 +54,59 @@ class UnknownClearance {
         }
     std::sort(stencil_.begin(), stencil_.end(), [](const Offset& a, const Offset& b) { return a.gap < b.gap; });
   }
+
+  /// A direct-mapped memo of one double per voxel index (2^bits slots, the last value
+  /// stored in a slot wins), cleared in O(1) by a generation count. For values that stay
+  /// valid while a map does not change, here unknownGap().
+  class Memo {
+   public:
+    explicit Memo(int bits = 12)
+        : mask_((std::size_t{1} << bits) - 1), keys_(mask_ + 1, 0), values_(mask_ + 1, 0.0), gens_(mask_ + 1, 0) {}
+    /// Forgets every value.
+    void clear() {
+      if (++gen_ == 0) {  // wrapped: reset the slots
+        std::fill(gens_.begin(), gens_.end(), 0u);
+        gen_ = 1;
+      }
+    }
+    bool find(const Vec3i& c, double* value) const {
+      const std::uint64_t k = key(c);
+      const std::size_t i = slot(k);
+      if (gens_[i] != gen_ || keys_[i] != k) return false;
+      *value = values_[i];
+      return true;
+    }
+    void store(const Vec3i& c, double value) {
+      const std::uint64_t k = key(c);
+      const std::size_t i = slot(k);
+      keys_[i] = k;
+      values_[i] = value;
+      gens_[i] = gen_;
+    }
+
+   private:
+    static std::uint64_t key(const Vec3i& c) {
+      auto u = [](int v) { return static_cast<std::uint64_t>(static_cast<std::uint32_t>(v) & 0x1FFFFFu); };
+      return u(c.x()) | (u(c.y()) << 21) | (u(c.z()) << 42);
+    }
+    std::size_t slot(std::uint64_t k) const {
+      return static_cast<std::size_t>((k * 0x9E3779B97F4A7C15ull) >> 40) & mask_;
+    }
+    std::size_t mask_;
+    std::vector<std::uint64_t> keys_;
+    std::vector<double> values_;
+    std::vector<std::uint32_t> gens_;
+    std::uint32_t gen_{1};
+  };
+
+  /// Stencil query "is any voxel within radius of p unknown (or outside the window)?".
+  ///
+  /// Near the vehicle the radius is ramped down: no check within `blind` of it, then
+  /// radius * (d - blind) / ramp up to the full radius at distance d = blind + ramp. A
+  /// depth camera's frustum is narrow close to the lens (at 0.3 m the 60 deg vertical
+  /// field of view spans 0.35 m) and the voxels around the vehicle itself are often never
+  /// observed (behind and beside the lens), while the vehicle is there already and the
+  /// space was in front of the camera on the way.
 
   double radius() const { return radius_; }
   std::size_t stencilSize() const { return stencil_.size(); }
@@ -104,6 +151,35 @@ class UnknownClearance {
   bool isClearAt(const Map& map, const Vec3& p, double from_vehicle) const {
     const double r = radius_ * std::clamp((from_vehicle - blind_) / ramp_, 0.0, 1.0);
     return r <= 0.0 || isClear(map, p, r);
+  }
+
+  /// The smallest stencil gap [m] from voxel c to an Unknown or out-of-window voxel, up
+  /// to radius(); +infinity when there is none that near. isClear(map, p, r) for r <=
+  /// radius() is exactly unknownGap(map, toIndex(p)) > r + 1e-9 (the same stencil in
+  /// the same order), so one value per voxel answers every radius.
+  template <class Map>
+  double unknownGap(const Map& map, const Vec3i& c) const {
+    for (const Offset& o : stencil_) {
+      if (o.gap > radius_ + 1e-9) break;
+      const CellState s = map.state(Vec3i(c + o.d));
+      if (s == CellState::kUnknown || s == CellState::kOutOfWindow) return o.gap;
+    }
+    return std::numeric_limits<double>::infinity();
+  }
+
+  /// isClearAt() through `memo`, which remembers unknownGap() per voxel: the answers
+  /// are the same while the map does not change (clear the memo when it does).
+  template <class Map>
+  bool isClearAt(const Map& map, const Vec3& p, double from_vehicle, Memo* memo) const {
+    const double r = radius_ * std::clamp((from_vehicle - blind_) / ramp_, 0.0, 1.0);
+    if (r <= 0.0) return true;
+    const Vec3i c = map.toIndex(p);
+    double gap;
+    if (!memo->find(c, &gap)) {
+      gap = unknownGap(map, c);
+      memo->store(c, gap);
+    }
+    return gap > r + 1e-9;
   }
 
   /// True when every point of `route` from route time t0 on, sampled at most
