@@ -59,6 +59,16 @@ GridAstar<Map>::GridAstar(const Map& map, const GridAstarParams& params, std::si
           mv.need |= std::uint32_t{1} << bit;
         }
   }
+  // The dense index for the map's window as it is now, so that the first search does
+  // not pay for it (5-6 ms at 20 x 20 x 1.4 m and 0.1 m).
+  if constexpr (detail::HasWindow<Map>::value) {
+    if (params_.dense_max_cells > 0) {
+      const auto box = map.window();
+      const double r = map.resolution();
+      const Vec3i n = detail::voxelIndex(box.max, 1.0 / r) - detail::voxelIndex(box.min, 1.0 / r) + Vec3i::Ones();
+      if ((n.array() > 0).all()) growDense(n);
+    }
+  }
   expected_cells = std::max<std::size_t>(expected_cells, 1024);
   std::size_t cap = 16;
   while (cap < 2 * expected_cells) cap <<= 1;
@@ -130,6 +140,19 @@ std::uint32_t GridAstar<Map>::findOrAdd(const Vec3i& c, bool* added) {
   slots_[s] = id;
   if (2 * ++hashed_ > keys_.size()) growTable();
   return id;
+}
+
+template <class Map>
+void GridAstar<Map>::growDense(const Vec3i& n) {
+  // One more voxel per axis than needed: the same window probed from another start or
+  // after a recentre can round to one voxel more along an axis, and every growth
+  // refills the whole array (5-7 ms of a 20 x 20 m guide search that expands a few
+  // hundred cells).
+  const double total = static_cast<double>(n.x()) * n.y() * n.z();
+  if (total > static_cast<double>(params_.dense_max_cells) || static_cast<double>(dense_index_.size()) >= total) return;
+  const double padded = static_cast<double>(n.x() + 1) * (n.y() + 1) * (n.z() + 1);
+  const double cap = padded <= static_cast<double>(params_.dense_max_cells) ? padded : total;
+  dense_index_.assign(static_cast<std::size_t>(cap), detail::kNoNode);
 }
 
 template <class Map>
@@ -243,16 +266,7 @@ Status GridAstar<Map>::search(const Vec3& start, const Vec3& goal, GridPath* out
     const Vec3i n = ihi - ilo + Vec3i::Ones();
     const double total = static_cast<double>(n.x()) * n.y() * n.z();
     if (total <= static_cast<double>(params_.dense_max_cells)) {
-      const auto size = static_cast<std::size_t>(total);
-      // Grown with one more voxel per axis than needed: the same window probed from
-      // another start or after a recentre can round to one voxel more along an axis,
-      // and every growth refills the whole array (5-7 ms of a 20 x 20 m guide search
-      // that expands a few hundred cells).
-      if (dense_index_.size() < size) {
-        const double padded = static_cast<double>(n.x() + 1) * (n.y() + 1) * (n.z() + 1);
-        const auto cap = padded <= static_cast<double>(params_.dense_max_cells) ? static_cast<std::size_t>(padded) : size;
-        dense_index_.assign(cap, detail::kNoNode);
-      }
+      growDense(n);
       dense_lo_ = ilo;
       dense_n_ = n;
       dense_ = true;

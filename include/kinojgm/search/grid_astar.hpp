@@ -33,8 +33,9 @@ struct GridAstarParams {
   /// Wall-clock budget [s]; <= 0 means unlimited. Past it: kTimeout.
   double time_budget{0.0};
   /// When the map's window (probed along the axes through the start) has at most this
-  /// many voxels, cells are indexed by a dense array over it (4 bytes per voxel,
-  /// allocated at the first search that needs it), else by a hash table. 0: always hash.
+  /// many voxels, cells are indexed by a dense array over it (4 bytes per voxel, with
+  /// one voxel of headroom per axis; allocated at construction for a map with window(),
+  /// else at the first search that needs it), else by a hash table. 0: always hash.
   std::size_t dense_max_cells{1u << 25};
 
   /// kInvalidArgument for heuristic_weight < 1 or not finite, max_expansions < 1, NaN budget.
@@ -71,7 +72,8 @@ struct GridPath {
 ///
 /// Memory: the cells touched (index, g, parent, open-list position, flags: 40 bytes
 /// each), reserved at construction for `expected_cells` and grown beyond, indexed by a
-/// dense array over the window when it fits GridAstarParams::dense_max_cells, by a hash
+/// dense array over the window when it fits GridAstarParams::dense_max_cells (allocated
+/// at construction for a map with window(), else at the first search), by a hash
 /// table otherwise; the open list, one 24-byte entry per open cell (an indexed binary
 /// heap: a better g moves the cell's entry, so the list holds the frontier only, and a
 /// pop costs log of the frontier, not of every push; 1.4x faster than a heap of
@@ -127,6 +129,9 @@ class GridAstar {
   }
   // The open list: a binary heap holding one entry per open cell (Cell::heap_pos is
   // its index), so a better g moves the cell's entry instead of adding another.
+  /// Grows the dense index to hold a window of n voxels (with headroom), within
+  /// dense_max_cells.
+  void growDense(const Vec3i& n);
   void heapPlace(std::size_t i, const HeapEntry& e);
   void siftUp(std::size_t i);
   void siftDown(std::size_t i);
