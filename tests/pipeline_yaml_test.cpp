@@ -690,6 +690,14 @@ TEST(PipelineYaml, CommittedPresetFilesEqualThePresetFunctions) {
       EXPECT_TRUE(sameOptions(*r, p.options)) << dir << "/" << p.file;
     }
   }
+  // The bounded-step variant: the KinoJGM preset with 4 control periods of latency.
+  PipelineOptions bounded = kinojgmPreset();
+  bounded.local.latency = 4 * bounded.control_period;
+  for (const std::string dir : {KINOJGM_SOURCE_CONFIGS_DIR, KINOJGM_BUILD_CONFIGS_DIR}) {
+    const Result<PipelineOptions> r = loadPipelineOptions(dir + "/kinojgm_bounded_step.yaml");
+    ASSERT_TRUE(r.ok()) << r;
+    EXPECT_TRUE(sameOptions(*r, bounded)) << dir;
+  }
   // The presets differ where the methods do.
   EXPECT_FALSE(sameOptions(kinojgmPreset(), wu2021Preset()));
   EXPECT_FALSE(sameOptions(wu2021Preset(), zhouGpMpcPreset()));
