@@ -259,6 +259,16 @@ TEST(LocalPlanner, StartInsideAnObstacleReportsIt) {
 /// Flies the committed route perfectly (the reference is the state), scanning at
 /// 10 Hz looking along the velocity, replanning at 4 Hz and when blocked; asserts the
 /// contract at every replan and the ground-truth clearance at every step.
+/// A random forest of `obstacles` trunks with the corner-to-corner start and goal clear.
+const Vec3 kStart(-17, -17, 1.5), kGoal(17, 17, 1.5);
+ObstacleWorld cornerForest(int obstacles, std::uint64_t seed) {
+  ForestParams fp;
+  fp.num_obstacles = obstacles;
+  fp.seed = seed;
+  fp.clear_zones = {kStart, kGoal};
+  return *makeRandomForest(fp);
+}
+
 struct KinematicFlight {
   bool reached{false};
   int replans{0}, failed{0}, emergency{0};
@@ -320,12 +330,8 @@ TEST(LocalPlanner, KinematicFlightsThroughUnknownForestsStayClearAndReachTheGoal
   } cases[] = {{249, 1, 60.0, true}, {249, 2, 60.0, true}, {249, 3, 60.0, true}, {499, 1, 30.0, false},
                {499, 2, 30.0, false}};
   for (const auto& c : cases) {
-    ForestParams fp;
-    fp.num_obstacles = c.obstacles;
-    fp.seed = c.seed;
-    const Vec3 start(-17, -17, 1.5), goal(17, 17, 1.5);
-    fp.clear_zones = {start, goal};
-    const ObstacleWorld world = *makeRandomForest(fp);
+    const Vec3 start = kStart, goal = kGoal;
+    const ObstacleWorld world = cornerForest(c.obstacles, c.seed);
     const KinematicFlight f = flyKinematic<KinoJss<Band>>(world, start, goal, Vec3(0, 2, 0), c.limit);
     std::printf("  %d trunks seed %llu: %s in %.2f s (%.2f m/s), %d replans (%d failed), min clearance %.3f m\n",
                 c.obstacles, static_cast<unsigned long long>(c.seed), f.reached ? "reached" : "NOT reached", f.time,
@@ -345,12 +351,8 @@ TEST(LocalPlanner, PrepareThenReplanGivesTheSamePlansAsReplanAlone) {
   // Two planners on two maps fed the same scans: one replans in one call, the other
   // chooses G' with prepare() first (as the Pipeline does a step earlier). Every plan
   // must be the same; a prepare() for other inputs must be ignored.
-  ForestParams fp;
-  fp.num_obstacles = 249;
-  fp.seed = 2;
-  const Vec3 start(-17, -17, 1.5), goal(17, 17, 1.5);
-  fp.clear_zones = {start, goal};
-  const ObstacleWorld world = *makeRandomForest(fp);
+  const Vec3 start = kStart, goal = kGoal;
+  const ObstacleWorld world = cornerForest(249, 2);
   VoxelMap map_a(mapParams()), map_b(mapParams());
   const Band band_a(map_a, 1.0, 2.4), band_b(map_b, 1.0, 2.4);
   DepthSensorParams dp;
@@ -407,13 +409,8 @@ TEST(LocalPlanner, AWallAppearingAheadStopsTheVehicleInKnownFreeSpace) {
 }
 
 TEST(LocalPlanner, WorksWithTheKinoRsBaselineToo) {
-  ForestParams fp;
-  fp.num_obstacles = 149;
-  fp.seed = 5;
-  const Vec3 start(-17, -17, 1.5), goal(17, 17, 1.5);
-  fp.clear_zones = {start, goal};
-  const ObstacleWorld world = *makeRandomForest(fp);
-  const KinematicFlight f = flyKinematic<KinoRs<Band>>(world, start, goal, Vec3::Zero());
+  const ObstacleWorld world = cornerForest(149, 5);
+  const KinematicFlight f = flyKinematic<KinoRs<Band>>(world, kStart, kGoal, Vec3::Zero());
   EXPECT_TRUE(f.reached) << f.replans << " replans, " << f.failed << " failed";
   EXPECT_GT(f.min_clearance, 0.45 - 0.1);
 }
