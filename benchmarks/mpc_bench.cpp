@@ -384,16 +384,18 @@ BENCHMARK(BM_RiccatiIpmQp)
 /// One phase of a RiccatiIpm iteration on the same QP, at the solver's cold start:
 /// phase 0 factorise (fused kernel), 1 factorise (default kernel), 2 one Newton
 /// back-substitution (right-hand sides, backward and forward sweeps, recovery of
-/// the eliminated variables), 3 exact residuals, 4 factorise (AVX2+FMA kernel).
+/// the eliminated variables), 3 exact residuals, 4 factorise (AVX2+FMA kernel),
+/// 5 one Newton back-substitution with the AVX2+FMA sweeps (after an AVX2 factorisation).
 /// Counter ns_per_stage = time / N.
 void BM_RiccatiIpmPhase(benchmark::State& state) {
   const int N = static_cast<int>(state.range(0));
   const int phase = static_cast<int>(state.range(1));
-  if (skipWithoutAvx2(state, phase == 4 ? 2 : 0)) return;
+  if (skipWithoutAvx2(state, phase >= 4 ? 2 : 0)) return;
   const OcpQp<12, 4> qp = firstSqpQp(N);
   OcpQpSolution<12, 4> sol(qp);
   RiccatiIpmWorkspace<12, 4> ws(qp);
-  const RiccatiIpmOptions opt = MpcOptions::defaultQpOptions();
+  RiccatiIpmOptions opt = MpcOptions::defaultQpOptions();
+  if (phase >= 4) opt.kernel = QpKernel::kAvx2;
   detail::RiccatiIpmRun<12, 4> run(qp, sol, ws.stages, opt);
   run.initialise();
   OcpQpResult res;
@@ -405,6 +407,7 @@ void BM_RiccatiIpmPhase(benchmark::State& state) {
       case 1: benchmark::DoNotOptimize(run.factoriseReference(opt.regularization)); break;
       case 2: run.newtonStep(0.0, false); break;
       case 4: benchmark::DoNotOptimize(run.factoriseAvx2(opt.regularization)); break;
+      case 5: run.newtonStep(0.0, false); break;
       default: benchmark::DoNotOptimize(run.residuals(&res)); break;
     }
     benchmark::ClobberMemory();
@@ -414,7 +417,7 @@ void BM_RiccatiIpmPhase(benchmark::State& state) {
                          benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
 }
 BENCHMARK(BM_RiccatiIpmPhase)
-    ->ArgsProduct({{20}, {0, 1, 2, 3, 4}})
+    ->ArgsProduct({{20}, {0, 1, 2, 3, 4, 5}})
     ->ArgNames({"N", "phase"})
     ->Unit(benchmark::kMicrosecond);
 

@@ -512,6 +512,64 @@ TEST(RiccatiAvx2Kernel, RejectsNonFiniteDataAndAnIndefiniteInputBlockAsThePortab
   }
 }
 
+TEST(RiccatiAvx2Kernel, SweepStagesEqualTheirFormulasEvaluatedByEigenOnRandomData) {
+  if (!detail::cpuHasAvx2Fma()) GTEST_SKIP() << "no AVX2+FMA on this CPU (or build)";
+  using M12 = Eigen::Matrix<double, 12, 12>;
+  using M124 = Eigen::Matrix<double, 12, 4>;
+  using M4 = Eigen::Matrix4d;
+  using V12 = Eigen::Matrix<double, 12, 1>;
+  Rng rng(77);
+  auto fill = [&rng](auto* m) {
+    for (int j = 0; j < m->cols(); ++j)
+      for (int i = 0; i < m->rows(); ++i) (*m)(i, j) = 2.0 * rng.uniform() - 1.0;
+  };
+  double worst = 0.0;
+  for (int trial = 0; trial < 200; ++trial) {
+    M12 L1, A;
+    M124 B, Lxu;
+    M4 LuuInv;
+    V12 p1, rdyn, gq, dx;
+    Eigen::Vector4d gr, y_in;
+    for (auto* m : {&L1, &A}) fill(m);
+    for (auto* m : {&B, &Lxu}) fill(m);
+    fill(&LuuInv);
+    for (auto* v : {&p1, &rdyn, &gq, &dx}) fill(v);
+    fill(&gr);
+    fill(&y_in);
+    L1 = M12(L1.triangularView<Eigen::Lower>());
+    LuuInv = M4(LuuInv.triangularView<Eigen::Lower>());
+    const V12 h = p1 + L1 * (L1.transpose() * rdyn);
+    const Eigen::Vector4d y_ref = LuuInv * (gr + B.transpose() * h);
+    const V12 p_ref = gq + A.transpose() * h - Lxu * y_ref;
+    Eigen::Vector4d y;
+    V12 p = V12::Constant(7.0);
+    detail::riccatiBackward12x4Avx2(L1.data(), p1.data(), rdyn.data(), gr.data(), gq.data(), A.data(), B.data(),
+                                    LuuInv.data(), Lxu.data(), true, y.data(), p.data());
+    double d = std::max(relDiff(y, y_ref), relDiff(p, p_ref));
+    // Stage 0 (need_p false) writes y alone.
+    V12 untouched = V12::Constant(7.0);
+    detail::riccatiBackward12x4Avx2(L1.data(), p1.data(), rdyn.data(), gr.data(), gq.data(), A.data(), B.data(),
+                                    LuuInv.data(), Lxu.data(), false, y.data(), untouched.data());
+    EXPECT_TRUE((untouched.array() == 7.0).all()) << "trial " << trial;
+    d = std::max(d, relDiff(y, y_ref));
+
+    const Eigen::Vector4d du_ref = -LuuInv.transpose() * (y_in + Lxu.transpose() * dx);
+    const V12 dx1_ref = rdyn + A * dx + B * du_ref;
+    const V12 dpi_ref = p1 + L1 * (L1.transpose() * dx1_ref);
+    Eigen::Vector4d du;
+    V12 dx1, dpi = V12::Constant(7.0);
+    detail::riccatiForward12x4Avx2(y_in.data(), Lxu.data(), LuuInv.data(), dx.data(), rdyn.data(), A.data(),
+                                   B.data(), L1.data(), p1.data(), false, du.data(), dx1.data(), dpi.data());
+    EXPECT_TRUE((dpi.array() == 7.0).all()) << "trial " << trial;
+    detail::riccatiForward12x4Avx2(y_in.data(), Lxu.data(), LuuInv.data(), dx.data(), rdyn.data(), A.data(),
+                                   B.data(), L1.data(), p1.data(), true, du.data(), dx1.data(), dpi.data());
+    d = std::max({d, relDiff(du, du_ref), relDiff(dx1, dx1_ref), relDiff(dpi, dpi_ref)});
+    EXPECT_LE(d, 1e-13) << "trial " << trial;
+    worst = std::max(worst, d);
+  }
+  std::printf("[ measured ] AVX2 sweep stages vs Eigen: max relative difference %.3g\n", worst);
+}
+
 TEST(RiccatiAvx2Kernel, OneNewtonStepAndWholeSolvesAgreeWithThePortableKernelOnQpsWithActiveSoftRows) {
   if (!detail::cpuHasAvx2Fma()) GTEST_SKIP() << "no AVX2+FMA on this CPU (or build)";
   Rng rng(1913);

@@ -266,9 +266,126 @@ bool stage(const double* L1, const double* B, const double* A, const double* R, 
   return true;
 }
 
+// The Newton sweeps: 12-vectors are 3 registers, 4-vectors one.
+
+/// [sum(a), sum(b), sum(c), sum(d)].
+inline __m256d hsum4(__m256d a, __m256d b, __m256d c, __m256d d) {
+  const __m256d t0 = _mm256_hadd_pd(a, b);  // a0+a1 b0+b1 a2+a3 b2+b3
+  const __m256d t1 = _mm256_hadd_pd(c, d);
+  return _mm256_add_pd(_mm256_permute2f128_pd(t0, t1, 0x20), _mm256_permute2f128_pd(t0, t1, 0x31));
+}
+
+inline void load12(const double* p, __m256d v[3]) {
+  v[0] = loadU(p);
+  v[1] = loadU(p + 4);
+  v[2] = loadU(p + 8);
+}
+inline void store12(double* p, const __m256d v[3]) {
+  _mm256_storeu_pd(p, v[0]);
+  _mm256_storeu_pd(p + 4, v[1]);
+  _mm256_storeu_pd(p + 8, v[2]);
+}
+
+/// out = M' v for M 12 x (4 ng), column-major (ld 12): ng registers of dot products.
+/// lower: M is lower triangular (column c is zero above row c), whose zero blocks are
+/// skipped.
+template <int ng, bool lower>
+inline void mulTransposed(const double* M, const __m256d v[3], __m256d* out) {
+  KINOJGM_UNROLL
+  for (int g = 0; g < ng; ++g) {
+    __m256d s[4];
+    KINOJGM_UNROLL
+    for (int i = 0; i < 4; ++i) {
+      const double* col = M + kNx * (4 * g + i);
+      const int b0 = lower ? g : 0;
+      s[i] = _mm256_mul_pd(loadU(col + 4 * b0), v[b0]);
+      KINOJGM_UNROLL
+      for (int b = b0 + 1; b < 3; ++b) s[i] = _mm256_fmadd_pd(loadU(col + 4 * b), v[b], s[i]);
+    }
+    out[g] = hsum4(s[0], s[1], s[2], s[3]);
+  }
+}
+
+/// acc += M t for M 12 x (4 ng) column-major (ld 12), t in ng registers; lower as in
+/// mulTransposed.
+template <int ng, bool lower>
+inline void addProduct(const double* M, const __m256d* t, __m256d acc[3]) {
+  KINOJGM_UNROLL
+  for (int g = 0; g < ng; ++g) {
+    KINOJGM_UNROLL
+    for (int i = 0; i < 4; ++i) {
+      const double* col = M + kNx * (4 * g + i);
+      const __m256d f = lane(t[g], i);
+      KINOJGM_UNROLL
+      for (int b = lower ? g : 0; b < 3; ++b) acc[b] = _mm256_fmadd_pd(loadU(col + 4 * b), f, acc[b]);
+    }
+  }
+}
+
+/// acc = p1 + L1 L1' v.
+inline void applyP(const double* L1, const double* p1, const __m256d v[3], __m256d acc[3]) {
+  __m256d t[3];
+  mulTransposed<3, true>(L1, v, t);
+  load12(p1, acc);
+  addProduct<3, true>(L1, t, acc);
+}
+
+/// M v for a 4 x 4 lower-triangular M (column-major) and a register v.
+inline __m256d lower4Times(const double* M, __m256d v) {
+  __m256d r = _mm256_mul_pd(loadU(M), lane(v, 0));
+  KINOJGM_UNROLL
+  for (int c = 1; c < 4; ++c) r = _mm256_fmadd_pd(loadU(M + 4 * c), lane(v, c), r);
+  return r;
+}
+
 }  // namespace
 
 bool riccatiStageAvx2Compiled() { return true; }
+
+void riccatiBackward12x4Avx2(const double* L1, const double* p1, const double* rdyn, const double* gr,
+                             const double* gq, const double* A, const double* B, const double* LuuInv,
+                             const double* Lxu, bool need_p, double* y, double* p) {
+  __m256d v[3], h[3];
+  load12(rdyn, v);
+  applyP(L1, p1, v, h);
+  __m256d bh;
+  mulTransposed<1, false>(B, h, &bh);
+  const __m256d yv = lower4Times(LuuInv, _mm256_add_pd(loadU(gr), bh));
+  _mm256_storeu_pd(y, yv);
+  if (!need_p) return;
+  __m256d acc[3], ah[3];
+  mulTransposed<3, false>(A, h, ah);
+  load12(gq, acc);
+  const __m256d ny = _mm256_sub_pd(_mm256_setzero_pd(), yv);
+  KINOJGM_UNROLL
+  for (int b = 0; b < 3; ++b) acc[b] = _mm256_add_pd(acc[b], ah[b]);
+  addProduct<1, false>(Lxu, &ny, acc);
+  store12(p, acc);
+}
+
+void riccatiForward12x4Avx2(const double* y, const double* Lxu, const double* LuuInv, const double* dx,
+                            const double* rdyn, const double* A, const double* B, const double* L1,
+                            const double* p1, bool need_dpi, double* du, double* dx1, double* dpi) {
+  __m256d x[3];
+  load12(dx, x);
+  __m256d lx;
+  mulTransposed<1, false>(Lxu, x, &lx);
+  const __m256d z = _mm256_add_pd(loadU(y), lx);
+  // LuuInv' z: dot products of LuuInv's columns with z.
+  const __m256d luz = hsum4(_mm256_mul_pd(loadU(LuuInv), z), _mm256_mul_pd(loadU(LuuInv + 4), z),
+                            _mm256_mul_pd(loadU(LuuInv + 8), z), _mm256_mul_pd(loadU(LuuInv + 12), z));
+  const __m256d u = _mm256_sub_pd(_mm256_setzero_pd(), luz);
+  _mm256_storeu_pd(du, u);
+  __m256d n[3];
+  load12(rdyn, n);
+  addProduct<3, false>(A, x, n);  // x holds dx in 3 registers: the 3 "groups" of A's columns
+  addProduct<1, false>(B, &u, n);
+  store12(dx1, n);
+  if (!need_dpi) return;
+  __m256d d[3];
+  applyP(L1, p1, n, d);
+  store12(dpi, d);
+}
 
 bool riccatiStage12x4Avx2(const double* L1, const double* B, const double* A, const double* R, const double* S,
                           const double* Qs, const double* du, bool need_x, double tiny, double* LuuInv,
@@ -292,6 +409,13 @@ bool riccatiStage12x4Avx2(const double*, const double*, const double*, const dou
                           const double*, const double*, bool, double, double*, double*, double*) {
   return false;
 }
+
+void riccatiBackward12x4Avx2(const double*, const double*, const double*, const double*, const double*,
+                             const double*, const double*, const double*, const double*, bool, double*, double*) {}
+
+void riccatiForward12x4Avx2(const double*, const double*, const double*, const double*, const double*,
+                            const double*, const double*, const double*, const double*, bool, double*, double*,
+                            double*) {}
 
 }  // namespace detail
 }  // namespace kinojgm

@@ -19,7 +19,7 @@ RiccatiIpmWorkspace<NX, NU>::RiccatiIpmWorkspace(const OcpQp<NX, NU>& qp) : stag
     const int c = qp.stage(k).capacity();
     auto& w = stages[k];
     for (Eigen::VectorXd* v : {&w.t_g, &w.t_s, &w.d_g, &w.d_s, &w.h, &w.w, &w.beta, &w.rc_g, &w.rc_s, &w.r_s,
-                               &w.rho_g, &w.rho_s, &w.Cdx, &w.ds, &w.dt_g, &w.dt_s, &w.dl_g, &w.dl_s, &w.cr_g,
+                               &w.rho_g, &w.rho_s, &w.Cdx, &w.gamma, &w.cdx, &w.ds, &w.dt_g, &w.dt_s, &w.dl_g, &w.dl_s, &w.cr_g,
                                &w.cr_s})
       v->setZero(c);
   }
@@ -462,25 +462,35 @@ class RiccatiIpmRun {
       }
       if (k == 0) continue;
       w.gq = w.rx;
-      // One fused pass per row (the rows are few and short: their band is a few columns).
-      const int lo = w.col_lo, nb = w.col_hi - w.col_lo;
-      for (int i = 0; i < st.ng; ++i) {
-        const double lg = sol_.lam_g[k](i), ls = sol_.lam_s[k](i);
-        const double tg = w.t_g(i), ts = w.t_s(i);
-        const double cg = corrector ? w.cr_g(i) : 0.0, cs = corrector ? w.cr_s(i) : 0.0;
-        const double rho_g = (lg * (tg + w.rc_g(i)) - sigma_mu + cg) / tg;
-        const double rho_s = (ls * (ts + w.rc_s(i)) - sigma_mu + cs) / ts;
-        const double beta = w.r_s(i) + rho_g + rho_s;
-        w.rho_g(i) = rho_g;
-        w.rho_s(i) = rho_s;
-        w.beta(i) = beta;
-        const double gamma = -rho_g + w.d_g(i) * beta / w.h(i);
-        const double* c = st.C.row(i).data() + lo;
-        for (int a = 0; a < nb; ++a) w.gq(lo + a) += gamma * c[a];
+      const int ng = st.ng;
+      if (ng == 0) continue;
+      // The rows' terms element-wise over all rows (vectorised divisions), then one pass
+      // adding gamma_i C_i' to gq. Every element sees the same operations in the same
+      // order as one fused pass per row would.
+      const auto lg = sol_.lam_g[k].head(ng).array(), ls = sol_.lam_s[k].head(ng).array();
+      const auto tg = w.t_g.head(ng).array(), ts = w.t_s.head(ng).array();
+      if (corrector) {
+        w.rho_g.head(ng).array() = (lg * (tg + w.rc_g.head(ng).array()) - sigma_mu + w.cr_g.head(ng).array()) / tg;
+        w.rho_s.head(ng).array() = (ls * (ts + w.rc_s.head(ng).array()) - sigma_mu + w.cr_s.head(ng).array()) / ts;
+      } else {
+        w.rho_g.head(ng).array() = (lg * (tg + w.rc_g.head(ng).array()) - sigma_mu + 0.0) / tg;
+        w.rho_s.head(ng).array() = (ls * (ts + w.rc_s.head(ng).array()) - sigma_mu + 0.0) / ts;
+      }
+      w.beta.head(ng).array() = w.r_s.head(ng).array() + w.rho_g.head(ng).array() + w.rho_s.head(ng).array();
+      w.gamma.head(ng).array() =
+          -w.rho_g.head(ng).array() + w.d_g.head(ng).array() * w.beta.head(ng).array() / w.h.head(ng).array();
+      addCtv(st, w, w.gamma.data(), &w.gq);
+    }
+    // Backward vector recursion, then forward substitution from dx_0 = 0.
+    ws_[N_].p = ws_[N_].gq;
+    ws_[0].dx.setZero();
+    if constexpr (NX == 12 && NU == 4) {
+      if (avx2_) {
+        sweepsAvx2(need_dpi);
+        recoverSteps();
+        return;
       }
     }
-    // Backward vector recursion.
-    ws_[N_].p = ws_[N_].gq;
     for (int k = N_ - 1; k >= 0; --k) {
       const auto& st = qp_.stage(k);
       Work& w = ws_[k];
@@ -494,8 +504,6 @@ class RiccatiIpmRun {
       w.p.noalias() += st.A.transpose().lazyProduct(hv);
       w.p.noalias() -= w.Lxu.lazyProduct(w.y);
     }
-    // Forward substitution from dx_0 = 0.
-    ws_[0].dx.setZero();
     for (int k = 0; k < N_; ++k) {
       const auto& st = qp_.stage(k);
       Work& w = ws_[k];
@@ -509,7 +517,31 @@ class RiccatiIpmRun {
       w1.dx.noalias() += st.B.lazyProduct(w.du);
       if (need_dpi) w.dpi = w1.p + applyP(k + 1, w1.dx);
     }
-    // Recover the eliminated variables.
+    recoverSteps();
+  }
+
+  /// newtonStep()'s two sweeps with the AVX2+FMA stage kernels
+  /// (detail::riccatiBackward12x4Avx2, riccatiForward12x4Avx2): the same math.
+  void sweepsAvx2(bool need_dpi) {
+    for (int k = N_ - 1; k >= 0; --k) {
+      const auto& st = qp_.stage(k);
+      Work& w = ws_[k];
+      const Work& w1 = ws_[k + 1];
+      riccatiBackward12x4Avx2(w1.L.data(), w1.p.data(), w.rdyn.data(), w.gr.data(), w.gq.data(), st.A.data(),
+                              st.B.data(), w.LuuInv.data(), w.Lxu.data(), k > 0, w.y.data(), w.p.data());
+    }
+    for (int k = 0; k < N_; ++k) {
+      const auto& st = qp_.stage(k);
+      Work& w = ws_[k];
+      Work& w1 = ws_[k + 1];
+      riccatiForward12x4Avx2(w.y.data(), w.Lxu.data(), w.LuuInv.data(), w.dx.data(), w.rdyn.data(), st.A.data(),
+                             st.B.data(), w1.L.data(), w1.p.data(), need_dpi, w.du.data(), w1.dx.data(),
+                             w.dpi.data());
+    }
+  }
+
+  /// The eliminated variables (slacks and multipliers) of the Newton step from du, dx.
+  void recoverSteps() {
     for (int k = 0; k <= N_; ++k) {
       const auto& st = qp_.stage(k);
       Work& w = ws_[k];
@@ -519,18 +551,16 @@ class RiccatiIpmRun {
         w.dt_ub = (w.rc_ub - w.du).cwiseProduct(w.mub);
         w.dl_ub = (-w.rho_ub + w.d_ub.cwiseProduct(w.du)).cwiseProduct(w.mub);
       }
-      const int lo = w.col_lo, nb = w.col_hi - w.col_lo;
-      for (int i = 0; i < st.ng; ++i) {
-        const double* c = st.C.row(i).data() + lo;
-        double cdx = 0.0;
-        for (int a = 0; a < nb; ++a) cdx += c[a] * w.dx(lo + a);
-        const double ds = (w.d_g(i) * cdx - w.beta(i)) / w.h(i);
-        w.ds(i) = ds;
-        w.dt_g(i) = ds - cdx + w.rc_g(i);
-        w.dl_g(i) = -w.rho_g(i) - w.d_g(i) * (ds - cdx);
-        w.dt_s(i) = ds + w.rc_s(i);
-        w.dl_s(i) = -w.rho_s(i) - w.d_s(i) * ds;
-      }
+      const int ng = st.ng;
+      if (ng == 0) continue;
+      mulC(st, w, w.dx, w.cdx.data());
+      const auto cdx = w.cdx.head(ng).array(), dg = w.d_g.head(ng).array();
+      auto ds = w.ds.head(ng).array();
+      ds = (dg * cdx - w.beta.head(ng).array()) / w.h.head(ng).array();
+      w.dt_g.head(ng).array() = ds - cdx + w.rc_g.head(ng).array();
+      w.dl_g.head(ng).array() = -w.rho_g.head(ng).array() - dg * (ds - cdx);
+      w.dt_s.head(ng).array() = ds + w.rc_s.head(ng).array();
+      w.dl_s.head(ng).array() = -w.rho_s.head(ng).array() - w.d_s.head(ng).array() * ds;
     }
   }
 
@@ -668,8 +698,25 @@ class RiccatiIpmRun {
   }
 
   /// y += C' v over the stage's soft rows (column band only).
+  /// y += C' v over the stage's soft rows (column band only), row after row: each
+  /// element of y gets its terms in row order. The band of the position rows (3
+  /// columns) keeps its accumulators in registers.
   static void addCtv(const typename Qp::Stage& st, const Work& w, const double* v, VecX* y) {
     const int lo = w.col_lo, n = w.col_hi - w.col_lo;
+    if (n == 3) {
+      double y0 = (*y)(lo), y1 = (*y)(lo + 1), y2 = (*y)(lo + 2);
+      for (int i = 0; i < st.ng; ++i) {
+        const double* c = st.C.row(i).data() + lo;
+        const double vi = v[i];
+        y0 += vi * c[0];
+        y1 += vi * c[1];
+        y2 += vi * c[2];
+      }
+      (*y)(lo) = y0;
+      (*y)(lo + 1) = y1;
+      (*y)(lo + 2) = y2;
+      return;
+    }
     for (int i = 0; i < st.ng; ++i) {
       const double* c = st.C.row(i).data() + lo;
       const double vi = v[i];

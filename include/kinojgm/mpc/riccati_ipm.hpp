@@ -108,8 +108,8 @@ struct RiccatiIpmStageWork {
   VecU dt_lb{VecU::Zero()}, dt_ub{VecU::Zero()}, dl_lb{VecU::Zero()}, dl_ub{VecU::Zero()};
   VecU cr_lb{VecU::Zero()}, cr_ub{VecU::Zero()};
   // Soft rows (capacity-sized).
-  Eigen::VectorXd t_g, t_s, d_g, d_s, h, w, beta, rc_g, rc_s, r_s, rho_g, rho_s, Cdx, ds, dt_g, dt_s,
-      dl_g, dl_s, cr_g, cr_s;
+  Eigen::VectorXd t_g, t_s, d_g, d_s, h, w, beta, rc_g, rc_s, r_s, rho_g, rho_s, Cdx, gamma, cdx, ds, dt_g,
+      dt_s, dl_g, dl_s, cr_g, cr_s;
   int col_lo{0};  ///< First state column any soft row of this stage touches.
   int col_hi{0};  ///< One past the last.
 };

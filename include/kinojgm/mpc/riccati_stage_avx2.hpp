@@ -45,5 +45,30 @@ bool riccatiStage12x4Avx2(const double* L1, const double* B, const double* A, co
                           const double* Qs, const double* du, bool need_x, double tiny, double* LuuInv,
                           double* Lxu, double* L);
 
+/// One stage of the backward sweep of RiccatiIpm's Newton solve for NX = 12, NU = 4
+/// (the same math as the portable sweep in RiccatiIpmRun::newtonStep, up to rounding):
+///
+///     h = p1 + L1 L1' rdyn,   y = LuuInv (gr + B' h),   p = gq + A' h - Lxu y,
+///
+/// with L1 the next stage's factor (12x12 lower, strictly upper part zero), p1 its
+/// cost-to-go gradient, and LuuInv (4x4 lower), Lxu (12x4) this stage's factors from
+/// riccatiStage12x4Avx2(). p (and gq, A) are only touched when need_p (stage 0 needs
+/// y alone). Column-major arrays, any alignment; p may not alias the inputs.
+/// Call only when cpuHasAvx2Fma().
+void riccatiBackward12x4Avx2(const double* L1, const double* p1, const double* rdyn, const double* gr,
+                             const double* gq, const double* A, const double* B, const double* LuuInv,
+                             const double* Lxu, bool need_p, double* y, double* p);
+
+/// One stage of the forward sweep, from dx (12) to the next stage's dx1:
+///
+///     du = -LuuInv' (y + Lxu' dx),   dx1 = rdyn + A dx + B du,
+///
+/// and when need_dpi also the dynamics multiplier step dpi = p1 + L1 L1' dx1 (L1, p1
+/// of the next stage as above). Outputs may not alias the inputs. Call only when
+/// cpuHasAvx2Fma().
+void riccatiForward12x4Avx2(const double* y, const double* Lxu, const double* LuuInv, const double* dx,
+                            const double* rdyn, const double* A, const double* B, const double* L1,
+                            const double* p1, bool need_dpi, double* du, double* dx1, double* dpi);
+
 }  // namespace detail
 }  // namespace kinojgm
