@@ -205,6 +205,29 @@ TEST(QuadrotorModel, Rk4JacobiansAgreeWithCentralDifferencesAtRandomStates) {
   }
 }
 
+TEST(QuadrotorModel, Rk4JacobiansWithoutTheForceColumnsAreBitForBitThoseWithThem) {
+  const Model model;
+  Rng rng(31);
+  for (int trial = 0; trial < 100; ++trial) {
+    const State x = randomState(rng);
+    Input u;
+    for (int i = 0; i < 4; ++i) u(i) = rng.uniform(0.0, 6.0);
+    const Vec3 e = rng.normalVec3(1.0);
+    Model::JacX Jx, Jx2;
+    Model::JacU Ju, Ju2;
+    Model::JacE Je;
+    const State xn = model.rk4Step(x, u, e, 0.05, &Jx, &Ju, &Je);
+    const State xn2 = model.rk4Step(x, u, e, 0.05, &Jx2, &Ju2, nullptr);
+    EXPECT_TRUE((xn.array() == xn2.array()).all()) << "trial " << trial;
+    EXPECT_TRUE((Jx.array() == Jx2.array()).all()) << "trial " << trial;
+    EXPECT_TRUE((Ju.array() == Ju2.array()).all()) << "trial " << trial;
+    // Only one of them requested: the same values again.
+    Model::JacU Ju3;
+    model.rk4Step(x, u, e, 0.05, nullptr, &Ju3, nullptr);
+    EXPECT_TRUE((Ju.array() == Ju3.array()).all()) << "trial " << trial;
+  }
+}
+
 TEST(QuadrotorModel, Rk4JacobiansEqualForwardModeAutomaticDifferentiation) {
   // An independent derivation: the same step run on dual numbers.
   using Deriv = Eigen::Matrix<double, 20, 1>;

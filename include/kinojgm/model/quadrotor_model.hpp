@@ -65,8 +65,10 @@ class QuadrotorModel {
   State rk4Step(const State& x, const Input& u, const Force& e_f, Scalar dt) const;
 
   /// rk4Step() plus its exact Jacobians (forward sensitivities propagated through the
-  /// four stages and the renormalisation; Jacobians the caller passes as nullptr are
-  /// not returned, but cost the same). About 4 x 1000 multiply-adds.
+  /// four stages and the renormalisation). Jacobians the caller passes as nullptr are
+  /// not returned; without J_x_e the force columns are not propagated either (17 of
+  /// the 20 sensitivity columns, the others computed exactly as with it). About
+  /// 4 x 1000 multiply-adds.
   State rk4Step(const State& x, const Input& u, const Force& e_f, Scalar dt, JacX* J_x_x,
                 JacU* J_x_u, JacE* J_x_e) const;
 
@@ -80,11 +82,19 @@ class QuadrotorModel {
   static Eigen::Matrix<Scalar, 3, 1> thrustAxis(const Eigen::Matrix<Scalar, 4, 1>& q);
 
  private:
-  /// Columns 0..12 are d/dx, 13..16 d/du, 17..19 d/de_f.
-  using Sens = Eigen::Matrix<Scalar, kNx, kNx + kNu + kNe>;
+  /// Sensitivities with NC columns: 0..12 d/dx, 13..16 d/du, and when NC = 20 also
+  /// 17..19 d/de_f.
+  template <int NC>
+  using SensN = Eigen::Matrix<Scalar, kNx, NC>;
+  using Sens = SensN<kNx + kNu + kNe>;
   /// d f / d z * S at (x, u): the directional derivative of f along every column of
-  /// S = d x / d z, plus the explicit dependence on u and e_f.
-  void propagate(const State& x, const Input& u, const Sens& S, Sens* dk) const;
+  /// S = d x / d z, plus the explicit dependence on u (and on e_f when NC = 20).
+  /// Each column is computed independently of the others.
+  template <int NC>
+  void propagate(const State& x, const Input& u, const SensN<NC>& S, SensN<NC>* dk) const;
+  /// The RK4 step and its NC-column sensitivity Sn (renormalisation included).
+  template <int NC>
+  State rk4Sensitivities(const State& x, const Input& u, const Force& e_f, Scalar dt, SensN<NC>* Sn) const;
 
   QuadrotorParams params_;
   Scalar mass_;
@@ -165,7 +175,9 @@ void QuadrotorModel<Scalar>::derivativeJacobians(const State& x, const Input& u,
 }
 
 template <class Scalar>
-void QuadrotorModel<Scalar>::propagate(const State& x, const Input& u, const Sens& S, Sens* dk) const {
+template <int NC>
+void QuadrotorModel<Scalar>::propagate(const State& x, const Input& u, const SensN<NC>& S,
+                                       SensN<NC>* dk) const {
   constexpr int P = StateIndex::kP, V = StateIndex::kV, Q = StateIndex::kQ, W = StateIndex::kW;
   const Scalar qw = x(Q), qx = x(Q + 1), qy = x(Q + 2), qz = x(Q + 3);
   const Scalar wx = x(W), wy = x(W + 1), wz = x(W + 2);
@@ -216,7 +228,9 @@ void QuadrotorModel<Scalar>::propagate(const State& x, const Input& u, const Sen
     dk->template block<3, 1>(V, kNx + c) += zb * inv_mass_;
     dk->template block<3, 1>(W, kNx + c) += inv_inertia_.cwiseProduct(torque_map_.col(c));
   }
-  for (int c = 0; c < kNe; ++c) (*dk)(V + c, kNx + kNu + c) += inv_mass_;
+  if constexpr (NC == kNx + kNu + kNe) {
+    for (int c = 0; c < kNe; ++c) (*dk)(V + c, kNx + kNu + c) += inv_mass_;
+  }
 }
 
 template <class Scalar>
@@ -239,32 +253,54 @@ typename QuadrotorModel<Scalar>::State QuadrotorModel<Scalar>::rk4Step(const Sta
                                                                       const Force& e_f, Scalar dt,
                                                                       JacX* J_x_x, JacU* J_x_u,
                                                                       JacE* J_x_e) const {
+  if (J_x_e) {
+    Sens Sn;
+    const State xn = rk4Sensitivities(x, u, e_f, dt, &Sn);
+    if (J_x_x) *J_x_x = Sn.template leftCols<kNx>();
+    if (J_x_u) *J_x_u = Sn.template middleCols<kNu>(kNx);
+    *J_x_e = Sn.template rightCols<kNe>();
+    return xn;
+  }
+  SensN<kNx + kNu> Sn;
+  const State xn = rk4Sensitivities(x, u, e_f, dt, &Sn);
+  if (J_x_x) *J_x_x = Sn.template leftCols<kNx>();
+  if (J_x_u) *J_x_u = Sn.template middleCols<kNu>(kNx);
+  return xn;
+}
+
+template <class Scalar>
+template <int NC>
+typename QuadrotorModel<Scalar>::State QuadrotorModel<Scalar>::rk4Sensitivities(const State& x, const Input& u,
+                                                                               const Force& e_f, Scalar dt,
+                                                                               SensN<NC>* Sn_out) const {
+  using S = SensN<NC>;
   const Scalar h2 = dt * Scalar(0.5);
-  Sens S1 = Sens::Zero();
+  S S1 = S::Zero();
   S1.template leftCols<kNx>().setIdentity();
 
-  Sens dk1, dk2, dk3, dk4;
+  S dk1, dk2, dk3, dk4;
   const State k1 = derivative(x, u, e_f);
   propagate(x, u, S1, &dk1);
 
   const State x2 = x + h2 * k1;
-  const Sens S2 = S1 + h2 * dk1;
+  const S S2 = S1 + h2 * dk1;
   const State k2 = derivative(x2, u, e_f);
   propagate(x2, u, S2, &dk2);
 
   const State x3 = x + h2 * k2;
-  const Sens S3 = S1 + h2 * dk2;
+  const S S3 = S1 + h2 * dk2;
   const State k3 = derivative(x3, u, e_f);
   propagate(x3, u, S3, &dk3);
 
   const State x4 = x + dt * k3;
-  const Sens S4 = S1 + dt * dk3;
+  const S S4 = S1 + dt * dk3;
   const State k4 = derivative(x4, u, e_f);
   propagate(x4, u, S4, &dk4);
 
   const Scalar h6 = dt / Scalar(6);
   State xn = x + h6 * (k1 + Scalar(2) * k2 + Scalar(2) * k3 + k4);
-  Sens Sn = S1 + h6 * (dk1 + Scalar(2) * dk2 + Scalar(2) * dk3 + dk4);
+  S& Sn = *Sn_out;
+  Sn = S1 + h6 * (dk1 + Scalar(2) * dk2 + Scalar(2) * dk3 + dk4);
 
   // Renormalisation q+ = q / |q| has Jacobian (I - q+ q+^T) / |q|.
   using std::sqrt;
@@ -275,10 +311,6 @@ typename QuadrotorModel<Scalar>::State QuadrotorModel<Scalar>::rk4Step(const Sta
       (Eigen::Matrix<Scalar, 4, 4>::Identity() - qn * qn.transpose()) / n;
   xn.template segment<4>(StateIndex::kQ) = qn;
   Sn.template middleRows<4>(StateIndex::kQ) = (N * Sn.template middleRows<4>(StateIndex::kQ)).eval();
-
-  if (J_x_x) *J_x_x = Sn.template leftCols<kNx>();
-  if (J_x_u) *J_x_u = Sn.template middleCols<kNu>(kNx);
-  if (J_x_e) *J_x_e = Sn.template rightCols<kNe>();
   return xn;
 }
 
