@@ -567,8 +567,16 @@ class RiccatiIpmRun {
   /// Largest alpha in (0, 1] keeping every t and lam non-negative.
   double maxStep() const {
     double a = 1.0;
+    // min over dv_i < 0 of -v_i / dv_i, dividing only where the quotient can be below
+    // the current bound: for dv_i < 0, -v_i / dv_i < a <=> -v_i > a dv_i, tested with a
+    // relative margin far above rounding, so that every quotient that can lower the
+    // bound is computed exactly (the same minimum as dividing everywhere).
     auto limit = [&a](const auto& v, const auto& dv) {
-      a = std::min(a, (dv < 0.0).select(-v / dv, 1.0).minCoeff());
+      const int n = static_cast<int>(v.size());
+      for (int i = 0; i < n; ++i) {
+        const double d = dv(i);
+        if (d < 0.0 && -v(i) >= a * d * (1.0 + 1e-9)) a = std::min(a, -v(i) / d);
+      }
     };
     for (int k = 0; k <= N_; ++k) {
       const Work& w = ws_[k];
@@ -685,19 +693,42 @@ class RiccatiIpmRun {
     w->d_s.head(ng) = sol_.lam_s[k].head(ng).cwiseQuotient(w->t_s.head(ng));
     w->h.head(ng) = st.Zl.head(ng) + w->d_g.head(ng) + w->d_s.head(ng);
     w->w.head(ng) = w->d_g.head(ng).array() * (st.Zl.head(ng) + w->d_s.head(ng)).array() / w->h.head(ng).array();
-    for (int i = 0; i < ng; ++i) {
-      const double wi = w->w(i);
-      const double* c = st.C.row(i).data() + lo;
-      for (int a = 0; a < n; ++a) {
-        const double wca = wi * c[a];
-        for (int b = 0; b <= a; ++b) (*H)(lo + a, lo + b) += wca * c[b];
+    if (n == 3) {
+      // The position rows' band: the 6 entries of the lower triangle in registers (the
+      // same operations, in the same row order, as the general loop below).
+      double h00 = (*H)(lo, lo), h10 = (*H)(lo + 1, lo), h11 = (*H)(lo + 1, lo + 1);
+      double h20 = (*H)(lo + 2, lo), h21 = (*H)(lo + 2, lo + 1), h22 = (*H)(lo + 2, lo + 2);
+      for (int i = 0; i < ng; ++i) {
+        const double wi = w->w(i);
+        const double* c = st.C.row(i).data() + lo;
+        const double w0 = wi * c[0], w1 = wi * c[1], w2 = wi * c[2];
+        h00 += w0 * c[0];
+        h10 += w1 * c[0];
+        h11 += w1 * c[1];
+        h20 += w2 * c[0];
+        h21 += w2 * c[1];
+        h22 += w2 * c[2];
+      }
+      (*H)(lo, lo) = h00;
+      (*H)(lo + 1, lo) = h10;
+      (*H)(lo + 1, lo + 1) = h11;
+      (*H)(lo + 2, lo) = h20;
+      (*H)(lo + 2, lo + 1) = h21;
+      (*H)(lo + 2, lo + 2) = h22;
+    } else {
+      for (int i = 0; i < ng; ++i) {
+        const double wi = w->w(i);
+        const double* c = st.C.row(i).data() + lo;
+        for (int a = 0; a < n; ++a) {
+          const double wca = wi * c[a];
+          for (int b = 0; b <= a; ++b) (*H)(lo + a, lo + b) += wca * c[b];
+        }
       }
     }
     for (int a = 0; a < n; ++a)
       for (int b = 0; b < a; ++b) (*H)(lo + b, lo + a) = (*H)(lo + a, lo + b);
   }
 
-  /// y += C' v over the stage's soft rows (column band only).
   /// y += C' v over the stage's soft rows (column band only), row after row: each
   /// element of y gets its terms in row order. The band of the position rows (3
   /// columns) keeps its accumulators in registers.
