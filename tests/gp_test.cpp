@@ -254,6 +254,38 @@ TEST(Kernels, VectorisedExpAndLog1pAreWithinAFewUlpOfTheStandardLibrary) {
   EXPECT_LE(ulpDistance(e(3), std::exp(1.0)), 2);
 }
 
+TEST(Kernels, Avx2RationalQuadraticSumIsBitForBitThePortableOne) {
+  if (!detail::rqKernelSumAvx2Available()) GTEST_SKIP() << "no AVX2 on this CPU (or build)";
+  Rng rng(808);
+  int compared = 0;
+  for (int trial = 0; trial < 400; ++trial) {
+    const int dim = 1 + trial % 4;
+    const int rows = 4 * (1 + trial % 13);
+    const int stride = rows + 4 * (trial % 2);
+    const double alpha = trial % 5 == 0 ? 1e6 : std::pow(10.0, rng.uniform(-1.5, 2.0));
+    const RationalQuadraticKernel k(rng.uniform(0.1, 3.0), VectorXd::Ones(dim), alpha);
+    std::vector<double> pts(static_cast<std::size_t>(stride) * dim), w(rows), a(dim), b(dim);
+    for (double& v : pts) v = rng.uniform(-3.0, 3.0);
+    for (double& v : w) v = rng.uniform(-2.0, 2.0);
+    for (int d = 0; d < dim; ++d) {
+      a[d] = rng.uniform(0.2, 2.0);
+      b[d] = rng.uniform(-1.0, 1.0);
+    }
+    const VectorXd z = VectorXd::Random(dim) * 4.0;
+    const detail::ScaledSupport s{pts.data(), stride, rows, dim, a.data(), b.data()};
+    double g1[4] = {0.5, -0.25, 1.0, 2.0}, g2[4] = {0.5, -0.25, 1.0, 2.0};
+    const double m1 = detail::weightedKernelSumPortable(k, z, s, w.data(), g1);
+    const double m2 = detail::weightedKernelSum(k, z, s, w.data(), g2);
+    EXPECT_EQ(std::memcmp(&m1, &m2, sizeof m1), 0) << "trial " << trial << ": " << m1 << " vs " << m2;
+    for (int d = 0; d < dim; ++d) EXPECT_EQ(std::memcmp(&g1[d], &g2[d], sizeof g1[d]), 0) << "trial " << trial;
+    const double n1 = detail::weightedKernelSumPortable(k, z, s, w.data(), nullptr);
+    const double n2 = detail::weightedKernelSum(k, z, s, w.data(), nullptr);
+    EXPECT_EQ(std::memcmp(&n1, &n2, sizeof n1), 0) << "trial " << trial;
+    ++compared;
+  }
+  EXPECT_EQ(compared, 400);
+}
+
 TEST(Kernels, InvalidHyperParametersThrowOrAreRejected) {
   EXPECT_THROW(RationalQuadraticKernel(0.0, VectorXd::Ones(1), 1.0), std::invalid_argument);
   EXPECT_THROW(RationalQuadraticKernel(1.0, VectorXd::Ones(1), -1.0), std::invalid_argument);

@@ -5,10 +5,16 @@
 
 #include <Eigen/Core>
 
+#include <type_traits>
+
 #include "kinojgm/core/assert.hpp"
+#include "kinojgm/gp/detail/kernel_sum_avx2.hpp"
 #include "kinojgm/gp/stationary_kernel.hpp"
 
 namespace kinojgm {
+
+class RationalQuadraticKernel;
+
 namespace detail {
 
 /// Rounds n up to a multiple of kKernelChunk.
@@ -31,9 +37,10 @@ struct ScaledSupport {
 /// sum_j w_j k(z, x_j) over the support (w zero-padded to s.rows). When grad is
 /// not null it also adds sum_j w_j dk_j/du_d to grad[d] (D entries, gradient with
 /// respect to the scaled query; multiply by a_d for d/dz_d). Allocation-free.
+/// The portable path of weightedKernelSum() (SSE2 on x86-64).
 template <class Kernel, class Z>
-double weightedKernelSum(const Kernel& kernel, const Eigen::MatrixBase<Z>& z, const ScaledSupport& s,
-                         const double* w, double* grad) {
+double weightedKernelSumPortable(const Kernel& kernel, const Eigen::MatrixBase<Z>& z, const ScaledSupport& s,
+                                 const double* w, double* grad) {
   using Map = Eigen::Map<const KernelChunk>;
   KernelChunk acc = KernelChunk::Zero();
   KernelChunk k, slope, r2, diff;
@@ -57,6 +64,23 @@ double weightedKernelSum(const Kernel& kernel, const Eigen::MatrixBase<Z>& z, co
     acc += wc * k;
   }
   return acc.sum();
+}
+
+/// weightedKernelSumPortable(), except that the rational-quadratic kernel runs
+/// rqWeightedKernelSumAvx2 on CPUs with AVX2 (the same result, bit for bit) when the
+/// input dimension is at most 16.
+template <class Kernel, class Z>
+double weightedKernelSum(const Kernel& kernel, const Eigen::MatrixBase<Z>& z, const ScaledSupport& s,
+                         const double* w, double* grad) {
+  if constexpr (std::is_same_v<Kernel, RationalQuadraticKernel>) {
+    if (s.dim <= 16 && rqKernelSumAvx2Available()) {
+      double q[16];
+      for (int d = 0; d < s.dim; ++d) q[d] = z(d) * s.a[d] - s.b[d];
+      return rqWeightedKernelSumAvx2(q, s.points, s.stride, s.rows, s.dim, kernel.signalVariance(), kernel.alpha(),
+                                     0.5 / kernel.alpha(), w, grad);
+    }
+  }
+  return weightedKernelSumPortable(kernel, z, s, w, grad);
 }
 
 /// out[j] = k(z, x_j) for j < s.rows. Allocation-free.
