@@ -126,6 +126,44 @@ TEST(Pipeline, InlineCyclesInsertTheScansAndPlanInDifferentSteps) {
   EXPECT_GT(p.counters().replans, 0);
 }
 
+TEST(Pipeline, WithLatencyAnEmergencyRouteStartsFromTheStateMeasuredWhenItTakesEffect) {
+  // The vehicle starts 0.38 m from a wall: inside the main margin (0.45 m), so the
+  // cycle started at t = 0 plans a rescue or an escape. With latency 0.2 s it takes
+  // effect at t = 0.2 s, when the vehicle is measured elsewhere: the emergency route
+  // must start there, not where the vehicle was when the cycle started.
+  PipelineOptions o = wu2021Preset();
+  o.local.latency = 0.2;
+  Pipeline<VoxelMap, KinoJss<AltitudeBandMap<VoxelMap>>, NoResidual> p(o, QuadrotorParams{});
+  const auto start = QuadrotorModel<double>::hoverState(Vec3(0, 0, 1.5));
+  ASSERT_TRUE(p.reset(start, 0.0));
+  ASSERT_TRUE(p.setGoal(Vec3(0, 8, 1.5)));
+  std::vector<Vec3> wall;
+  for (double y = -1.5; y <= 1.5; y += 0.05)
+    for (double z = 0.8; z <= 2.2; z += 0.05) wall.emplace_back(0.38, y, z);
+  // Known free space around it: returns 6 m away in every direction the wall leaves open.
+  for (double az = 80.0; az <= 280.0; az += 2.0)
+    for (double el = -20.0; el <= 20.0; el += 4.0) {
+      const double a = az * kPi / 180.0, e = el * kPi / 180.0;
+      wall.push_back(Vec3(0, 0, 1.5) + 6.0 * Vec3(std::cos(e) * std::cos(a), std::cos(e) * std::sin(a), std::sin(e)));
+    }
+  ASSERT_TRUE(p.addDepthScan(Vec3(0, 0, 1.5), wall));
+  for (double t : {0.0, 0.05, 0.1, 0.15}) {
+    ASSERT_TRUE(p.setStateMeasurement(start));
+    EXPECT_FALSE(p.step(t).replanned) << "t " << t;
+  }
+  auto moved = start;
+  moved.head<3>() = Vec3(-0.12, 0.25, 1.45);
+  moved.segment<3>(3) = Vec3(-0.2, 0.4, 0.0);
+  ASSERT_TRUE(p.setStateMeasurement(moved));
+  const PipelineStep& out = p.step(0.2);
+  ASSERT_TRUE(out.replanned);
+  EXPECT_EQ(p.counters().rescues + p.counters().escapes, 1)
+      << "one emergency route; the plan: " << toString(out.planner.status) << " " << out.planner.message;
+  const RouteSample r = p.route().sample(0.2 - p.routeStart());
+  EXPECT_LT((r.p - moved.head<3>()).norm(), 1e-6) << "the route starts at " << r.p.transpose();
+  EXPECT_LT((r.v - moved.segment<3>(3)).norm(), 1e-6) << "with the velocity measured then";
+}
+
 TEST(Pipeline, AWorkerThreadWithoutLatencyIsRejected) {
   PipelineOptions o = kinojgmPreset();
   o.replan_thread = true;

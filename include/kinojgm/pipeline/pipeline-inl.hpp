@@ -227,7 +227,7 @@ void Pipeline<Map, Searcher, Residual>::startCycle(double t, const KinoState& s,
   c.e_f = e_f_;
   c.scans.swap(scans_);
   scans_.clear();
-  c.replanned = c.escaped = c.new_route = c.new_look = false;
+  c.replanned = c.escaped = c.new_route = c.new_look = c.emergency = c.first_plan = false;
   c.map = c.planner = c.corridor_report = StageReport{};
   c.counters = Counters{};
   c.phase = 0;
@@ -313,6 +313,30 @@ void Pipeline<Map, Searcher, Residual>::cyclePlan() {
   if (plan.replaced && !plan.emergency_brake && !planner_.checkSafe(plan.committed, p)) ++c.counters.contract_violations;
   if (plan.emergency_brake) ++c.counters.emergency_brakes;
   if (plan.safe_fallback) ++c.counters.safe_fallbacks;
+  c.plan = plan;
+  c.first_plan = !planned_route_;
+  c.emergency = needsEmergency(plan);
+  // With latency > 0 an emergency (a rescue or an escape) is planned when the cycle
+  // takes effect, from the state measured then (adoptCycle): planned from the cycle's
+  // start state it would begin where the vehicle was one latency ago.
+  if (!(c.emergency && options_.local.latency > 0.0)) chooseRoute(t, s, c.e_f, &c);
+  planned_route_ = true;
+  if (plan.ok()) {
+    c.look = plan.look;
+    c.new_look = true;
+  }
+  c.planner.time_s = c.prepare_time_s + sw.seconds();
+}
+
+template <class Map, class Searcher, class Residual>
+bool Pipeline<Map, Searcher, Residual>::needsEmergency(const LocalPlan& plan) const {
+  return (!plan.ok() && plan.status == Status::kStartInCollision) || plan.emergency_brake ||
+         (!plan.ok() && planner_.committedIsBrake());
+}
+
+template <class Map, class Searcher, class Residual>
+void Pipeline<Map, Searcher, Residual>::chooseRoute(double t, const KinoState& s, const Vec3& e_f, Cycle* cycle) {
+  Cycle& c = *cycle;
   auto useRoute = [&](const Route& route, double t0, bool with_corridor) {
     c.route = route;
     c.route_t0 = t0;
@@ -323,6 +347,8 @@ void Pipeline<Map, Searcher, Residual>::cyclePlan() {
     if (c.corridor_report.status != Status::kOk) ++c.counters.corridor_failures;
   };
   bool adopted = false;
+  const LocalPlan& plan = c.plan;
+  const Vec3& p = s.p;
   if (!plan.ok() && plan.status == Status::kStartInCollision) {
     // Inside the main margin: plan out on the rescue map, from the measured state.
     syncRescueMap();
@@ -342,10 +368,10 @@ void Pipeline<Map, Searcher, Residual>::cyclePlan() {
     // No safe route: rather than the planner's straight brake, move to the nearest
     // voxel free in the band, never closer to an obstacle than now; inside the margin
     // (or outside the band) even a best-effort escape beats holding there in wind.
-    EscapeResult escape = planEscape(main_band_, s, c.e_f, options_.escape);
+    EscapeResult escape = planEscape(main_band_, s, e_f, options_.escape);
     if (escape.route.empty()) {
       syncRescueMap();
-      escape = planEscape(rescue_band_, s, c.e_f, options_.escape);
+      escape = planEscape(rescue_band_, s, e_f, options_.escape);
     }
     const bool inside = !main_band_.isFree(p, true);
     if (!escape.route.empty() && (escape.ok() || inside)) {
@@ -356,21 +382,20 @@ void Pipeline<Map, Searcher, Residual>::cyclePlan() {
       c.escaped = adopted = true;
     }
   }
-  if (!adopted && (plan.replaced || !planned_route_)) useRoute(plan.committed, plan.t_start, true);
-  planned_route_ = true;
-  if (plan.ok()) {
-    c.look = plan.look;
-    c.new_look = true;
-  }
-  c.plan = plan;
-  c.planner.time_s = c.prepare_time_s + sw.seconds();
+  if (!adopted && (plan.replaced || c.first_plan)) useRoute(plan.committed, plan.t_start, true);
 }
 
 template <class Map, class Searcher, class Residual>
-void Pipeline<Map, Searcher, Residual>::adoptCycle() {
+void Pipeline<Map, Searcher, Residual>::adoptCycle(double t, const KinoState& s) {
   waitForReplan();
   Cycle& c = cycle_;
   c.active = false;
+  if (c.emergency && options_.local.latency > 0.0) {
+    // The rescue or escape this cycle's plan calls for, from the state measured now.
+    Stopwatch sw;
+    chooseRoute(t, s, e_f_, &c);
+    c.planner.time_s += sw.seconds();
+  }
   PipelineStep& out = out_;
   if (options_.local.latency > 0.0) out.map = c.map;
   if (c.replanned) {
@@ -437,11 +462,11 @@ const PipelineStep& Pipeline<Map, Searcher, Residual>::step(double t) {
   if (cycle_.active) {
     const bool due = t >= cycle_.t_adopt - 1e-9;
     advanceCycle(due);  // inline: the cycle's next phase, all that is left when due
-    if (due) adoptCycle();
+    if (due) adoptCycle(t, KinoState{p, v});
   }
   if (!cycle_.active) {
     startCycle(t, KinoState{p, v}, e_plan);
-    if (options_.local.latency <= 0.0) adoptCycle();  // takes effect at once
+    if (options_.local.latency <= 0.0) adoptCycle(t, KinoState{p, v});  // takes effect at once
   }
   if (!have_route_) {  // no route yet: hover where it is
     route_.reset(p);

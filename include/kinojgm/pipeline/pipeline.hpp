@@ -26,7 +26,11 @@
 /// the local planner whether a replan is due and runs it (with the rescue, escape and
 /// brake decisions below and the corridor of the new route), all from the inputs of t
 /// (state, goal, e_f); what it decided takes effect at the first step at or after
-/// t + local.latency, and the next cycle starts there. With local.latency = 0 a cycle
+/// t + local.latency, and the next cycle starts there. The one exception: with
+/// local.latency > 0, a plan that calls for a rescue or an escape has that emergency
+/// route planned in the step where the cycle takes effect, from the state measured
+/// then (planned from t's state it would start where the vehicle was one latency
+/// earlier); that rare step pays for the rescue replan. With local.latency = 0 a cycle
 /// runs in every step and takes effect at once (scans are inserted when they arrive).
 /// With local.latency > 0 the planner plans from where the committed route will be at
 /// t + latency (the new committed route keeps the old one up to there, so the switch
@@ -202,7 +206,16 @@ class Pipeline {
   void cyclePlan();
   /// Inline (no worker): runs the cycle's next phase, or every phase left when `finish`.
   void advanceCycle(bool finish);
-  void adoptCycle();
+  /// Applies the cycle's decisions at time t (state s): with latency > 0 this is also
+  /// where an emergency route (rescue or escape) is planned, from s.
+  void adoptCycle(double t, const KinoState& s);
+  /// True when `plan` calls for a rescue (kStartInCollision) or an escape (the
+  /// planner's emergency brake, or a failed replan on a braking route).
+  bool needsEmergency(const LocalPlan& plan) const;
+  /// The route a plan leads to (a rescue, an escape or the plan's committed route),
+  /// decided at time t from state s with disturbance e_f, into *cycle.
+  struct Cycle;
+  void chooseRoute(double t, const KinoState& s, const Vec3& e_f, Cycle* cycle);
 
   struct QueuedScan {
     Vec3 origin;
@@ -224,6 +237,8 @@ class Pipeline {
     std::vector<QueuedScan> scans;
     // What it decided.
     bool replanned{false}, escaped{false}, new_route{false}, new_look{false};
+    bool emergency{false};   ///< The plan calls for a rescue or an escape (needsEmergency).
+    bool first_plan{false};  ///< No route had been planned before this plan.
     Route route;
     double route_t0{0.0};
     Corridor corridor;
