@@ -27,6 +27,13 @@ State randomState(Rng& rng) {
   return x;
 }
 
+/// Rotor thrusts in [0, 6] N each.
+Input randomInput(Rng& rng) {
+  Input u;
+  for (int i = 0; i < 4; ++i) u(i) = rng.uniform(0.0, 6.0);
+  return u;
+}
+
 TEST(QuadrotorParams, DefaultsAreTheRotorsHummingbirdAndValid) {
   const QuadrotorParams p;
   EXPECT_TRUE(p.validate());
@@ -187,8 +194,7 @@ TEST(QuadrotorModel, Rk4JacobiansAgreeWithCentralDifferencesAtRandomStates) {
   const double dt = 0.05;
   for (int trial = 0; trial < 100; ++trial) {
     const State x = randomState(rng);
-    Input u;
-    for (int i = 0; i < 4; ++i) u(i) = rng.uniform(0.0, 6.0);
+    const Input u = randomInput(rng);
     const Vec3 e = rng.normalVec3(1.0);
     Model::JacX Jx;
     Model::JacU Ju;
@@ -210,8 +216,7 @@ TEST(QuadrotorModel, Rk4JacobiansWithoutTheForceColumnsAreBitForBitThoseWithThem
   Rng rng(31);
   for (int trial = 0; trial < 100; ++trial) {
     const State x = randomState(rng);
-    Input u;
-    for (int i = 0; i < 4; ++i) u(i) = rng.uniform(0.0, 6.0);
+    const Input u = randomInput(rng);
     const Vec3 e = rng.normalVec3(1.0);
     Model::JacX Jx, Jx2;
     Model::JacU Ju, Ju2;
@@ -237,8 +242,7 @@ TEST(QuadrotorModel, Rk4JacobiansEqualForwardModeAutomaticDifferentiation) {
   Rng rng(77);
   for (int trial = 0; trial < 20; ++trial) {
     const State x = randomState(rng);
-    Input u;
-    for (int i = 0; i < 4; ++i) u(i) = rng.uniform(0.0, 6.0);
+    const Input u = randomInput(rng);
     const Vec3 e = rng.normalVec3(1.0);
     QuadrotorModel<AD>::State xa;
     QuadrotorModel<AD>::Input ua;
@@ -264,8 +268,7 @@ TEST(QuadrotorModel, ContinuousJacobiansAgreeWithCentralDifferences) {
   Rng rng(5);
   for (int trial = 0; trial < 50; ++trial) {
     const State x = randomState(rng);
-    Input u;
-    for (int i = 0; i < 4; ++i) u(i) = rng.uniform(0.0, 6.0);
+    const Input u = randomInput(rng);
     const Vec3 e = rng.normalVec3(1.0);
     Model::JacX A;
     Model::JacU B;
@@ -285,8 +288,7 @@ TEST(QuadrotorModel, StepKeepsTheQuaternionUnit) {
   Rng rng(9);
   State x = randomState(rng);
   for (int k = 0; k < 200; ++k) {
-    Input u;
-    for (int i = 0; i < 4; ++i) u(i) = rng.uniform(0.0, 6.0);
+    const Input u = randomInput(rng);
     x = model.rk4Step(x, u, Vec3::Zero(), 0.05);
     ASSERT_NEAR(x.segment<4>(StateIndex::kQ).norm(), 1.0, 1e-14);
   }
