@@ -319,7 +319,13 @@ void Pipeline<Map, Searcher, Residual>::cyclePlan() {
   // With latency > 0 an emergency (a rescue or an escape) is planned when the cycle
   // takes effect, from the state measured then (adoptCycle): planned from the cycle's
   // start state it would begin where the vehicle was one latency ago.
-  if (!(c.emergency && options_.local.latency > 0.0)) chooseRoute(t, s, c.e_f, &c);
+  if (!(c.emergency && options_.local.latency > 0.0)) {
+    chooseRoute(t, s, c.e_f, &c);
+  } else {
+    // The rescue map is read by most emergencies and the maps do not change before the
+    // cycle takes effect: bring it up to date here (on the worker, if there is one).
+    syncRescueMap();
+  }
   planned_route_ = true;
   if (plan.ok()) {
     c.look = plan.look;
