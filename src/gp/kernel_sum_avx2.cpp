@@ -2,8 +2,9 @@
 // Compiled with -mavx2 and without -mfma (top-level CMakeLists.txt): every operation
 // below is the 4-wide twin of one in the SSE2 path: exp and log1p are the same
 // templates (gp/detail/exp_log1p.hpp) over this TU's Avx2Ops, and the sum follows
-// detail::weightedKernelSumPortable in the same order, so the results are identical. It includes no Eigen or standard-library template headers; every helper
-// has internal linkage.
+// detail::weightedKernelSumPortable in the same order, so the results are identical.
+// It includes no Eigen or standard-library template headers; every helper has
+// internal linkage.
 #include "kinojgm/gp/detail/kernel_sum_avx2.hpp"
 
 #include "kinojgm/gp/detail/exp_log1p.hpp"
@@ -48,8 +49,6 @@ struct Avx2Ops {
   }
 };
 
-inline __m256d set1(double v) { return _mm256_set1_pd(v); }
-
 /// Eigen's sum of a 4-double array on SSE2: (a0 + a2) + (a1 + a3).
 inline double sum4(__m256d v) {
   const __m128d h = _mm_add_pd(_mm256_castpd256_pd128(v), _mm256_extractf128_pd(v, 1));
@@ -68,24 +67,25 @@ bool rqKernelSumAvx2Available() {
 
 double rqWeightedKernelSumAvx2(const double* q, const double* points, int stride, int rows, int dim, double sf2,
                                double alpha, double inv_two_alpha, const double* w, double* grad) {
+  using V = Avx2Ops;
   __m256d acc = _mm256_setzero_pd();
-  const __m256d c_inv = set1(inv_two_alpha);
-  const __m256d c_nalpha = set1(-alpha);
-  const __m256d c_sf2 = set1(sf2);
+  const __m256d c_inv = V::set1(inv_two_alpha);
+  const __m256d c_nalpha = V::set1(-alpha);
+  const __m256d c_sf2 = V::set1(sf2);
   for (int c = 0; c < rows; c += 4) {
     __m256d r2 = _mm256_setzero_pd();
     for (int d = 0; d < dim; ++d) {
-      const __m256d diff = _mm256_sub_pd(set1(q[d]), _mm256_loadu_pd(points + static_cast<long>(d) * stride + c));
+      const __m256d diff = _mm256_sub_pd(V::set1(q[d]), _mm256_loadu_pd(points + static_cast<long>(d) * stride + c));
       r2 = _mm256_add_pd(r2, _mm256_mul_pd(diff, diff));
     }
     const __m256d wc = _mm256_loadu_pd(w + c);
     const __m256d x = _mm256_mul_pd(r2, c_inv);
     const __m256d k = _mm256_mul_pd(c_sf2, expImpl<Avx2Ops>(_mm256_mul_pd(c_nalpha, log1pImpl<Avx2Ops>(x))));
     if (grad) {
-      const __m256d slope = _mm256_div_pd(_mm256_mul_pd(set1(-0.5), k), _mm256_add_pd(set1(1.0), x));
-      const __m256d ws = _mm256_mul_pd(_mm256_mul_pd(set1(2.0), wc), slope);
+      const __m256d slope = _mm256_div_pd(_mm256_mul_pd(V::set1(-0.5), k), _mm256_add_pd(V::set1(1.0), x));
+      const __m256d ws = _mm256_mul_pd(_mm256_mul_pd(V::set1(2.0), wc), slope);
       for (int d = 0; d < dim; ++d) {
-        const __m256d diff = _mm256_sub_pd(set1(q[d]), _mm256_loadu_pd(points + static_cast<long>(d) * stride + c));
+        const __m256d diff = _mm256_sub_pd(V::set1(q[d]), _mm256_loadu_pd(points + static_cast<long>(d) * stride + c));
         grad[d] += sum4(_mm256_mul_pd(ws, diff));
       }
     }
