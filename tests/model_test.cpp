@@ -233,6 +233,61 @@ TEST(QuadrotorModel, Rk4JacobiansWithoutTheForceColumnsAreBitForBitThoseWithThem
   }
 }
 
+TEST(QuadrotorModel, Rk4JacobiansEqualTheDenseVariationalRk4AndKeepThePositionColumnsExact) {
+  // The reference: RK4 of the variational equation dS/dt = [A B E] [S; 0 I] with the
+  // continuous Jacobians as dense 13 x 20 products (no column skipped, no product left
+  // out), then the quaternion renormalisation's Jacobian.
+  const Model model;
+  Rng rng(5);
+  const double dt = 0.05, h2 = 0.5 * dt;
+  using Sens = Eigen::Matrix<double, 13, 20>;
+  for (int trial = 0; trial < 100; ++trial) {
+    const State x = randomState(rng);
+    const Input u = randomInput(rng);
+    const Vec3 e = rng.normalVec3(1.0);
+    auto dS = [&](const State& xs, const Sens& S) {
+      Model::JacX A;
+      Model::JacU B;
+      Model::JacE E;
+      model.derivativeJacobians(xs, u, &A, &B, &E);
+      Sens d = A * S;
+      d.middleCols<4>(13) += B;
+      d.rightCols<3>() += E;
+      return d;
+    };
+    Sens S1 = Sens::Zero();
+    S1.leftCols<13>().setIdentity();
+    const State k1 = model.derivative(x, u, e);
+    const Sens d1 = dS(x, S1);
+    const State x2 = x + h2 * k1;
+    const Sens d2 = dS(x2, S1 + h2 * d1);
+    const State k2 = model.derivative(x2, u, e);
+    const State x3 = x + h2 * k2;
+    const Sens d3 = dS(x3, S1 + h2 * d2);
+    const State k3 = model.derivative(x3, u, e);
+    const State x4 = x + dt * k3;
+    const Sens d4 = dS(x4, S1 + dt * d3);
+    const State k4 = model.derivative(x4, u, e);
+    const State xr = x + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
+    Sens Sr = S1 + dt / 6.0 * (d1 + 2.0 * d2 + 2.0 * d3 + d4);
+    const Eigen::Vector4d q = xr.segment<4>(6);
+    const Eigen::Vector4d qn = q.normalized();
+    Sr.middleRows<4>(6) = ((Eigen::Matrix4d::Identity() - qn * qn.transpose()) / q.norm() * Sr.middleRows<4>(6)).eval();
+
+    Model::JacX Jx;
+    Model::JacU Ju;
+    Model::JacE Je;
+    model.rk4Step(x, u, e, dt, &Jx, &Ju, &Je);
+    EXPECT_TRUE(closeRelative(Jx, Sr.leftCols<13>(), 1e-13)) << "trial " << trial;
+    EXPECT_TRUE(closeRelative(Ju, Sr.middleCols<4>(13), 1e-13)) << "trial " << trial;
+    EXPECT_TRUE(closeRelative(Je, Sr.rightCols<3>(), 1e-13)) << "trial " << trial;
+    // f does not depend on the position: d x+ / d p0 is exactly [I; 0].
+    Eigen::Matrix<double, 13, 3> P = Eigen::Matrix<double, 13, 3>::Zero();
+    P.topRows<3>().setIdentity();
+    EXPECT_TRUE((Jx.leftCols<3>().array() == P.array()).all()) << "trial " << trial;
+  }
+}
+
 TEST(QuadrotorModel, Rk4JacobiansEqualForwardModeAutomaticDifferentiation) {
   // An independent derivation: the same step run on dual numbers.
   using Deriv = Eigen::Matrix<double, 20, 1>;

@@ -88,11 +88,31 @@ class QuadrotorModel {
   using SensN = Eigen::Matrix<Scalar, kNx, NC>;
   using Sens = SensN<kNx + kNu + kNe>;
   /// d f / d z * S at (x, u): the directional derivative of f along every column of
-  /// S = d x / d z, plus the explicit dependence on u (and on e_f when NC = 20).
-  /// Each column is computed independently of the others.
-  template <int NC>
+  /// S = d x / d z, plus the explicit dependence on u in columns U0..U0+3 (and on e_f
+  /// in the next 3 when NC = U0 + 7). Each column is computed independently of the
+  /// others.
+  template <int NC, int U0>
   void propagate(const State& x, const Input& u, const SensN<NC>& S, SensN<NC>* dk) const;
-  /// The RK4 step and its NC-column sensitivity Sn (renormalisation included).
+  /// propagate() for the first RK4 stage of rk4Sensitivities, whose S has no position
+  /// rows and the unit matrix on the (v, q, w) rows and columns: dk is the Jacobian's
+  /// blocks themselves, with no products (each entry is what the products give).
+  template <int NC, int U0>
+  void jacobianColumns(const State& x, const Input& u, SensN<NC>* dk) const;
+  /// The blocks of d f / d x at (x, u) that propagate() and jacobianColumns() use.
+  struct LocalBlocks {
+    Eigen::Matrix<Scalar, 3, 4> dv_dq;       ///< d v' / d q.
+    Eigen::Matrix<Scalar, 4, 4> half_omega;  ///< d q' / d q.
+    Eigen::Matrix<Scalar, 4, 3> half_xi;     ///< d q' / d w.
+    Eigen::Matrix<Scalar, 3, 3> dwdot_dw;    ///< d w' / d w.
+  };
+  LocalBlocks localBlocks(const State& x, const Input& u) const;
+  /// Adds the explicit dependence on u (columns U0..U0+3) and on e_f (the next 3,
+  /// when NC = U0 + 7).
+  template <int NC, int U0>
+  void addExplicit(const State& x, SensN<NC>* dk) const;
+  /// The RK4 step and its NC-column sensitivity Sn (renormalisation included). f does
+  /// not depend on the position, so the d/dp0 columns stay [I; 0] through every stage:
+  /// they are set, and only the other NC - 3 columns are propagated.
   template <int NC>
   State rk4Sensitivities(const State& x, const Input& u, const Force& e_f, Scalar dt, SensN<NC>* Sn) const;
 
@@ -166,7 +186,7 @@ void QuadrotorModel<Scalar>::derivativeJacobians(const State& x, const Input& u,
   Sens S = Sens::Zero();
   S.template leftCols<kNx>().setIdentity();
   Sens dk;
-  propagate(x, u, S, &dk);
+  propagate<kNx + kNu + kNe, kNx>(x, u, S, &dk);
   // With S = [I 0 0] the input and force columns of S are zero, so dk holds exactly
   // [A B E].
   if (A) *A = dk.template leftCols<kNx>();
@@ -175,10 +195,9 @@ void QuadrotorModel<Scalar>::derivativeJacobians(const State& x, const Input& u,
 }
 
 template <class Scalar>
-template <int NC>
-void QuadrotorModel<Scalar>::propagate(const State& x, const Input& u, const SensN<NC>& S,
-                                       SensN<NC>* dk) const {
-  constexpr int P = StateIndex::kP, V = StateIndex::kV, Q = StateIndex::kQ, W = StateIndex::kW;
+typename QuadrotorModel<Scalar>::LocalBlocks QuadrotorModel<Scalar>::localBlocks(const State& x,
+                                                                               const Input& u) const {
+  constexpr int Q = StateIndex::kQ, W = StateIndex::kW;
   const Scalar qw = x(Q), qx = x(Q + 1), qy = x(Q + 2), qz = x(Q + 3);
   const Scalar wx = x(W), wy = x(W + 1), wz = x(W + 2);
   const Scalar thrust = u.sum();
@@ -209,28 +228,61 @@ void QuadrotorModel<Scalar>::propagate(const State& x, const Input& u, const Sen
     return m;
   };
   const Eigen::Matrix<Scalar, 3, 3> dgyro_dw = skew(w) * inertia_.asDiagonal() - skew(Jw);
-  const Eigen::Matrix<Scalar, 3, 3> dwdot_dw = -(inv_inertia_.asDiagonal() * dgyro_dw);
+  LocalBlocks b;
+  b.dwdot_dw = -(inv_inertia_.asDiagonal() * dgyro_dw);
+  b.dv_dq = (thrust * inv_mass_) * dz_dq;
+  b.half_omega = half * omega;
+  b.half_xi = half * xi;
+  return b;
+}
 
+template <class Scalar>
+template <int NC, int U0>
+void QuadrotorModel<Scalar>::addExplicit(const State& x, SensN<NC>* dk) const {
+  static_assert(NC == U0 + kNu || NC == U0 + kNu + kNe, "the input (and force) columns end S");
+  constexpr int V = StateIndex::kV, W = StateIndex::kW;
+  // Thrust along z_B and the torques; e_f enters v' with 1 / m.
+  const Eigen::Matrix<Scalar, 3, 1> zb = thrustAxis(x.template segment<4>(StateIndex::kQ));
+  for (int c = 0; c < kNu; ++c) {
+    dk->template block<3, 1>(V, U0 + c) += zb * inv_mass_;
+    dk->template block<3, 1>(W, U0 + c) += inv_inertia_.cwiseProduct(torque_map_.col(c));
+  }
+  if constexpr (NC == U0 + kNu + kNe) {
+    for (int c = 0; c < kNe; ++c) (*dk)(V + c, U0 + kNu + c) += inv_mass_;
+  }
+}
+
+template <class Scalar>
+template <int NC, int U0>
+void QuadrotorModel<Scalar>::propagate(const State& x, const Input& u, const SensN<NC>& S,
+                                       SensN<NC>* dk) const {
+  constexpr int P = StateIndex::kP, V = StateIndex::kV, Q = StateIndex::kQ, W = StateIndex::kW;
+  const LocalBlocks b = localBlocks(x, u);
   dk->template middleRows<3>(P) = S.template middleRows<3>(V);
   // Coefficient-based (lazy) products: these blocks are too small for Eigen's GEMM path,
   // which it would otherwise pick for the 20-column sensitivities.
-  const Eigen::Matrix<Scalar, 3, 4> dv_dq = (thrust * inv_mass_) * dz_dq;
-  dk->template middleRows<3>(V).noalias() = dv_dq.lazyProduct(S.template middleRows<4>(Q));
-  const Eigen::Matrix<Scalar, 4, 4> half_omega = half * omega;
-  const Eigen::Matrix<Scalar, 4, 3> half_xi = half * xi;
-  dk->template middleRows<4>(Q).noalias() = half_omega.lazyProduct(S.template middleRows<4>(Q));
-  dk->template middleRows<4>(Q).noalias() += half_xi.lazyProduct(S.template middleRows<3>(W));
-  dk->template middleRows<3>(W).noalias() = dwdot_dw.lazyProduct(S.template middleRows<3>(W));
+  dk->template middleRows<3>(V).noalias() = b.dv_dq.lazyProduct(S.template middleRows<4>(Q));
+  dk->template middleRows<4>(Q).noalias() = b.half_omega.lazyProduct(S.template middleRows<4>(Q));
+  dk->template middleRows<4>(Q).noalias() += b.half_xi.lazyProduct(S.template middleRows<3>(W));
+  dk->template middleRows<3>(W).noalias() = b.dwdot_dw.lazyProduct(S.template middleRows<3>(W));
+  addExplicit<NC, U0>(x, dk);
+}
 
-  // Explicit dependence on u (thrust along z_B and the torques) and on e_f.
-  const Eigen::Matrix<Scalar, 3, 1> zb = thrustAxis(x.template segment<4>(Q));
-  for (int c = 0; c < kNu; ++c) {
-    dk->template block<3, 1>(V, kNx + c) += zb * inv_mass_;
-    dk->template block<3, 1>(W, kNx + c) += inv_inertia_.cwiseProduct(torque_map_.col(c));
-  }
-  if constexpr (NC == kNx + kNu + kNe) {
-    for (int c = 0; c < kNe; ++c) (*dk)(V + c, kNx + kNu + c) += inv_mass_;
-  }
+template <class Scalar>
+template <int NC, int U0>
+void QuadrotorModel<Scalar>::jacobianColumns(const State& x, const Input& u, SensN<NC>* dk) const {
+  static_assert(U0 == kNx - 3, "jacobianColumns: S has no position columns");
+  constexpr int P = StateIndex::kP, V = StateIndex::kV, Q = StateIndex::kQ, W = StateIndex::kW;
+  // Columns of S (and dk): 0..2 d/dv0, 3..6 d/dq0, 7..9 d/dw0, then u (and e_f).
+  constexpr int CV = 0, CQ = 3, CW = 7;
+  const LocalBlocks b = localBlocks(x, u);
+  dk->setZero();
+  dk->template block<3, 3>(P, CV).setIdentity();
+  dk->template block<3, 4>(V, CQ) = b.dv_dq;
+  dk->template block<4, 4>(Q, CQ) = b.half_omega;
+  dk->template block<4, 3>(Q, CW) = b.half_xi;
+  dk->template block<3, 3>(W, CW) = b.dwdot_dw;
+  addExplicit<NC, U0>(x, dk);
 }
 
 template <class Scalar>
@@ -273,36 +325,44 @@ template <int NC>
 typename QuadrotorModel<Scalar>::State QuadrotorModel<Scalar>::rk4Sensitivities(const State& x, const Input& u,
                                                                                const Force& e_f, Scalar dt,
                                                                                SensN<NC>* Sn_out) const {
-  using S = SensN<NC>;
+  // The propagated columns: d/d(v0, q0, w0) (10), d/du (4) and d/de_f when asked.
+  constexpr int kNp = 3;
+  constexpr int NR = NC - kNp;
+  constexpr int U0 = kNx - kNp;
+  using S = SensN<NR>;
   const Scalar h2 = dt * Scalar(0.5);
   S S1 = S::Zero();
-  S1.template leftCols<kNx>().setIdentity();
+  S1.template block<kNx - kNp, kNx - kNp>(kNp, 0).setIdentity();
 
   S dk1, dk2, dk3, dk4;
   const State k1 = derivative(x, u, e_f);
-  propagate(x, u, S1, &dk1);
+  jacobianColumns<NR, U0>(x, u, &dk1);  // propagate() with S1, without the products
 
   const State x2 = x + h2 * k1;
   const S S2 = S1 + h2 * dk1;
   const State k2 = derivative(x2, u, e_f);
-  propagate(x2, u, S2, &dk2);
+  propagate<NR, U0>(x2, u, S2, &dk2);
 
   const State x3 = x + h2 * k2;
   const S S3 = S1 + h2 * dk2;
   const State k3 = derivative(x3, u, e_f);
-  propagate(x3, u, S3, &dk3);
+  propagate<NR, U0>(x3, u, S3, &dk3);
 
   const State x4 = x + dt * k3;
   const S S4 = S1 + dt * dk3;
   const State k4 = derivative(x4, u, e_f);
-  propagate(x4, u, S4, &dk4);
+  propagate<NR, U0>(x4, u, S4, &dk4);
 
   const Scalar h6 = dt / Scalar(6);
   State xn = x + h6 * (k1 + Scalar(2) * k2 + Scalar(2) * k3 + k4);
-  S& Sn = *Sn_out;
-  Sn = S1 + h6 * (dk1 + Scalar(2) * dk2 + Scalar(2) * dk3 + dk4);
+  SensN<NC>& Sn = *Sn_out;
+  Sn.template leftCols<kNp>().setZero();
+  Sn.template topLeftCorner<kNp, kNp>().setIdentity();
+  auto rest = Sn.template rightCols<NR>();
+  rest = S1 + h6 * (dk1 + Scalar(2) * dk2 + Scalar(2) * dk3 + dk4);
 
-  // Renormalisation q+ = q / |q| has Jacobian (I - q+ q+^T) / |q|.
+  // Renormalisation q+ = q / |q| has Jacobian (I - q+ q+^T) / |q| (the d/dp0 columns
+  // of the quaternion rows are zero).
   using std::sqrt;
   const Eigen::Matrix<Scalar, 4, 1> qraw = xn.template segment<4>(StateIndex::kQ);
   const Scalar n = sqrt(qraw.squaredNorm());
@@ -310,7 +370,7 @@ typename QuadrotorModel<Scalar>::State QuadrotorModel<Scalar>::rk4Sensitivities(
   const Eigen::Matrix<Scalar, 4, 4> N =
       (Eigen::Matrix<Scalar, 4, 4>::Identity() - qn * qn.transpose()) / n;
   xn.template segment<4>(StateIndex::kQ) = qn;
-  Sn.template middleRows<4>(StateIndex::kQ) = (N * Sn.template middleRows<4>(StateIndex::kQ)).eval();
+  rest.template middleRows<4>(StateIndex::kQ) = (N * rest.template middleRows<4>(StateIndex::kQ)).eval();
   return xn;
 }
 
