@@ -164,6 +164,56 @@ TEST(Pipeline, WithLatencyAnEmergencyRouteStartsFromTheStateMeasuredWhenItTakesE
   EXPECT_LT((r.v - moved.segment<3>(3)).norm(), 1e-6) << "with the velocity measured then";
 }
 
+TEST(Pipeline, WithLatencyThePlanAfterAnEmergencyRouteContinuesItWhereItTakesEffect) {
+  // As above, then the vehicle flies the emergency route exactly. The main planner
+  // plans its next route from where that route will be one latency later, so the
+  // reference does not jump when the plan takes effect (from the state measured at the
+  // cycle's start it would be one latency into a route that began there).
+  PipelineOptions o = wu2021Preset();
+  o.local.latency = 0.2;
+  Pipeline<VoxelMap, KinoJss<AltitudeBandMap<VoxelMap>>, NoResidual> p(o, QuadrotorParams{});
+  auto state = QuadrotorModel<double>::hoverState(Vec3(0, 0, 1.5));
+  ASSERT_TRUE(p.reset(state, 0.0));
+  ASSERT_TRUE(p.setGoal(Vec3(0, 8, 1.5)));
+  std::vector<Vec3> wall;
+  for (double y = -1.5; y <= 1.5; y += 0.05)
+    for (double z = 0.8; z <= 2.2; z += 0.05) wall.emplace_back(0.38, y, z);
+  for (double az = 80.0; az <= 280.0; az += 2.0)
+    for (double el = -20.0; el <= 20.0; el += 4.0) {
+      const double a = az * kPi / 180.0, e = el * kPi / 180.0;
+      wall.push_back(Vec3(0, 0, 1.5) + 6.0 * Vec3(std::cos(e) * std::cos(a), std::cos(e) * std::sin(a), std::sin(e)));
+    }
+  ASSERT_TRUE(p.addDepthScan(Vec3(0, 0, 1.5), wall));
+  int emergencies = 0, continued = 0;
+  for (int k = 0; k <= 80; ++k) {
+    const double t = 0.05 * k;
+    const bool have = k > 0;
+    const RouteSample before = have ? p.route().sample(t - p.routeStart()) : RouteSample{};
+    const double t0_before = have ? p.routeStart() : 0.0;
+    if (have) {
+      state.head<3>() = before.p;
+      state.segment<3>(3) = before.v;
+    }
+    ASSERT_TRUE(p.setStateMeasurement(state));
+    const PipelineStep& out = p.step(t);
+    const int e = p.counters().rescues + p.counters().escapes;
+    if (e > emergencies) {
+      emergencies = e;
+      continue;
+    }
+    if (emergencies == 0 || !out.replanned || p.routeStart() == t0_before) continue;
+    // A plan of the main planner took effect now.
+    ++continued;
+    const RouteSample after = p.route().sample(t - p.routeStart());
+    EXPECT_LT((after.p - before.p).norm(), 1e-6) << "t " << t << ": the reference jumps from " << before.p.transpose()
+                                                 << " to " << after.p.transpose();
+    EXPECT_LT((after.v - before.v).norm(), 1e-6) << "t " << t << ": the reference velocity jumps from "
+                                                 << before.v.transpose() << " to " << after.v.transpose();
+  }
+  EXPECT_GE(emergencies, 1);
+  EXPECT_GE(continued, 1) << "no plan of the main planner took effect after the emergency route";
+}
+
 TEST(Pipeline, AWorkerThreadWithoutLatencyIsRejected) {
   PipelineOptions o = kinojgmPreset();
   o.replan_thread = true;

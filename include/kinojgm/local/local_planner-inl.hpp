@@ -71,6 +71,14 @@ void LocalPlanner<Map, Searcher>::reset() {
 }
 
 template <class Map, class Searcher>
+void LocalPlanner<Map, Searcher>::follow(const Route& route, double t0) {
+  reset();
+  committed_ = route;
+  committed_t0_ = t0;
+  has_committed_ = true;
+}
+
+template <class Map, class Searcher>
 RouteSample LocalPlanner<Map, Searcher>::committedReference(double t) const {
   return committed_.sample(t - committed_t0_);
 }

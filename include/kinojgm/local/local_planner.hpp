@@ -148,6 +148,13 @@ class LocalPlanner {
   Check checkSafe(const Route& route, const Vec3& vehicle) const;
   /// Forgets the committed route and G' (e.g. after the caller flew an escape route).
   void reset();
+  /// reset(), then takes `route` (route time 0 at time t0) as the committed route: for
+  /// a route the vehicle now flies that this planner did not plan (an escape, another
+  /// planner's rescue route). Later replans start on it at t + latency, as on their own
+  /// committed route, instead of at the state measured at t: with latency > 0 a plan
+  /// from the measured state would take effect one latency after the state it starts
+  /// from. The route is not checked (see checkSafe); a non-empty route is expected.
+  void follow(const Route& route, double t0);
   /// Whether the committed route is an emergency brake (unchecked; kept by failing
   /// replans, see replanDue()).
   bool committedIsBrake() const { return committed_is_brake_; }

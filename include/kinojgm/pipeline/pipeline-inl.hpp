@@ -362,7 +362,7 @@ void Pipeline<Map, Searcher, Residual>::chooseRoute(double t, const KinoState& s
     const LocalPlan& rescue = rescue_planner_.replan(t, s, c.goal, c.e_plan);
     if (rescue.ok()) {
       useRoute(rescue.committed, rescue.t_start, true);
-      planner_.reset();  // the main planner starts from the measured state again
+      restartPlanner(c);
       escape_until_ = t + options_.local.min_replan_period;
       ++c.counters.rescues;
       adopted = true;
@@ -382,13 +382,24 @@ void Pipeline<Map, Searcher, Residual>::chooseRoute(double t, const KinoState& s
     const bool inside = !main_band_.isFree(p, true);
     if (!escape.route.empty() && (escape.ok() || inside)) {
       useRoute(escape.route, t, false);  // an escape starts inside a margin by definition: no corridor
-      planner_.reset();                  // the next replan starts from the measured state
+      restartPlanner(c);
       escape_until_ = t + options_.escape.min_duration;
       ++c.counters.escapes;
       c.escaped = adopted = true;
     }
   }
   if (!adopted && (plan.replaced || c.first_plan)) useRoute(plan.committed, plan.t_start, true);
+}
+
+template <class Map, class Searcher, class Residual>
+void Pipeline<Map, Searcher, Residual>::restartPlanner(const Cycle& c) {
+  // After an escape or a rescue the main planner starts afresh. At latency 0 its next
+  // plan starts from the state measured then, where it takes effect; with a latency it
+  // starts on the emergency route one latency ahead, where the vehicle will be.
+  if (options_.local.latency > 0.0)
+    planner_.follow(c.route, c.route_t0);
+  else
+    planner_.reset();
 }
 
 template <class Map, class Searcher, class Residual>

@@ -220,6 +220,9 @@ class Pipeline {
   /// decided at time t from state s with disturbance e_f, into *cycle.
   struct Cycle;
   void chooseRoute(double t, const KinoState& s, const Vec3& e_f, Cycle* cycle);
+  /// The main planner after an escape or a rescue route (c.route): reset, or with a
+  /// latency, following that route (LocalPlanner::follow).
+  void restartPlanner(const Cycle& c);
 
   struct QueuedScan {
     Vec3 origin;
