@@ -188,7 +188,8 @@ void BM_Recenter(benchmark::State& state, Vec3 move) {
 }
 
 /// The Pipeline's rescue map brought up to date: the loaded forest's occupancy copied
-/// into a map of another inflation (0.3 m from the default 0.45 m of the presets).
+/// into a map of another inflation (0.3 m from the default 0.45 m of the presets), an
+/// empty one each time (every occupied cell flips: the bulk rebuild).
 void BM_CopyOccupancy(benchmark::State& state) {
   VoxelMapParams p = mapParams();
   p.inflation = 0.45;
@@ -197,6 +198,48 @@ void BM_CopyOccupancy(benchmark::State& state) {
   p.inflation = 0.3;
   VoxelMap to(p);
   for (auto _ : state) {
+    state.PauseTiming();
+    to.clear();
+    state.ResumeTiming();
+    auto c = to.copyOccupancyFrom(from);
+    benchmark::DoNotOptimize(c);
+  }
+  state.counters["cells"] = static_cast<double>(to.numCells());
+}
+
+/// The rescue map synced again as in flight: the main map (0.45 m) is built from the
+/// depth scans of a vehicle crossing the forest (as BM_RecenterSensed, 12 scans and
+/// recenters between syncs, 1.2 s of flight), then copied into the 0.3 m map that
+/// holds the previous sync: the incremental path (the cells that flipped since).
+void BM_CopyOccupancyResync(benchmark::State& state) {
+  VoxelMapParams mp = mapParams();
+  mp.inflation = 0.45;
+  VoxelMap from(mp);
+  mp.inflation = 0.3;
+  VoxelMap to(mp);
+  const ObstacleWorld& world = forest();
+  DepthSensorParams sp;
+  sp.width = 80;
+  sp.height = 60;
+  DepthSensor sensor(sp);
+  DepthScan scan;
+  const Vec3 start(-15.0, -12.0, 1.2), step(0.1, 0.07, 0.0);
+  Vec3 p = start;
+  int k = 0;
+  for (auto _ : state) {
+    state.PauseTiming();
+    for (int s = 0; s < 12; ++s) {
+      if (++k == 250) {  // the far side: start again
+        k = 0;
+        p = start;
+        from.clear();
+      }
+      if (world.distance(p) > 0.3 && sensor.scan(world, p, Quat(Eigen::AngleAxisd(0.6, Vec3::UnitZ())), &scan))
+        static_cast<void>(from.insertPointCloud(scan.origin_W, scan.points_W));
+      p += step;
+      static_cast<void>(from.recenter(p));
+    }
+    state.ResumeTiming();
     auto c = to.copyOccupancyFrom(from);
     benchmark::DoNotOptimize(c);
   }
@@ -372,6 +415,7 @@ int main(int argc, char** argv) {
       ->Unit(benchmark::kMicrosecond);
   benchmark::RegisterBenchmark("BM_Recenter/sensed_per_scan", BM_RecenterSensed)->Unit(benchmark::kMicrosecond);
   benchmark::RegisterBenchmark("BM_CopyOccupancy/rescue_map", BM_CopyOccupancy)->Unit(benchmark::kMillisecond);
+  benchmark::RegisterBenchmark("BM_CopyOccupancy/resync_sensed", BM_CopyOccupancyResync)->Unit(benchmark::kMillisecond);
   benchmark::RegisterBenchmark("BM_QueryIsFree/random", BM_QueryIsFreeRandom);
   benchmark::RegisterBenchmark("BM_QueryIsFree/along_paths", BM_QueryIsFreeAlongPaths);
   benchmark::RegisterBenchmark("BM_QueryState/random", BM_QueryState);

@@ -1365,6 +1365,40 @@ TEST(VoxelMapCopyOccupancy, GivesTheMapTheSameScansWouldHaveBuiltAtItsOwnInflati
   EXPECT_TRUE(copied.copyOccupancyFrom(copied)) << "a copy from itself changes nothing";
 }
 
+TEST(VoxelMapCopyOccupancy, RepeatedCopiesOfALoadedWorldAndItsEditsMatchTheBulkRebuild) {
+  // A loaded forest: the first copy flips most occupied cells (the bulk rebuild); then
+  // a few edits and a recenter between copies (the incremental update of only the
+  // cells that flip). Each copy equals a map given the same loads, edits and
+  // recenters at its own inflation, and its counts a brute-force inflation.
+  const ObstacleWorld world = smallForest(14.0, 90, 5, {Vec3(0, 0, 1)});
+  VoxelMapParams mp;
+  mp.window_size = Vec3(8.0, 7.3, 3.0);
+  mp.inflation = 0.45;
+  VoxelMap main_map(mp);
+  mp.inflation = 0.3;
+  VoxelMap direct(mp), copied(mp);
+  for (VoxelMap* m : {&main_map, &direct}) m->loadWorld(world);
+  ASSERT_TRUE(copied.copyOccupancyFrom(main_map));
+  ASSERT_TRUE(sameMaps(copied, direct));
+  ASSERT_TRUE(inflationMatchesBruteForce(copied));
+  Rng rng(9);
+  for (int round = 0; round < 6; ++round) {
+    const Aabb w = main_map.window();
+    for (int k = 0; k < 40; ++k) {
+      const Vec3i g = main_map.toIndex(rng.uniformVec3(w.min + Vec3::Constant(0.05), w.max - Vec3::Constant(0.05)));
+      const CellState s = k % 3 == 0 ? CellState::kFree : (k % 3 == 1 ? CellState::kOccupied : CellState::kUnknown);
+      for (VoxelMap* m : {&main_map, &direct}) ASSERT_TRUE(m->setState(g, s));
+    }
+    if (round % 2 == 1) {
+      const Vec3 c(rng.uniform(-1.5, 1.5), rng.uniform(-1.5, 1.5), 0.0);
+      for (VoxelMap* m : {&main_map, &direct}) ASSERT_TRUE(m->recenter(c));
+    }
+    ASSERT_TRUE(copied.copyOccupancyFrom(main_map));
+    ASSERT_TRUE(sameMaps(copied, direct)) << "round " << round;
+    ASSERT_TRUE(inflationMatchesBruteForce(copied)) << "round " << round;
+  }
+}
+
 TEST(VoxelMapCopyOccupancy, RefusesAnotherGridOrOtherProbabilitiesAndKeepsItsCells) {
   VoxelMapParams mp;
   mp.window_size = Vec3(4.0, 4.0, 2.0);

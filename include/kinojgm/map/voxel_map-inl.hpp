@@ -704,12 +704,18 @@ Check BasicVoxelMap<O>::recenter(const Vec3& c) {
   if (!(std::abs(gx) < detail::kMaxVoxelIndex && std::abs(gy) < detail::kMaxVoxelIndex))
     return Error(Status::kOutOfBounds, "VoxelMap::recenter: centre is more than 2^29 voxels from the origin");
   const Vec3i next(static_cast<int>(gx) - nx_ / 2, static_cast<int>(gy) - ny_ / 2, origin_.z());
+  moveOrigin(next);
+  return ok();
+}
+
+template <class O>
+void BasicVoxelMap<O>::moveOrigin(const Vec3i& next) {
   const int dx = next.x() - origin_.x(), dy = next.y() - origin_.y();
-  if (dx == 0 && dy == 0) return ok();
+  if (dx == 0 && dy == 0) return;
   if (std::abs(dx) >= nx_ || std::abs(dy) >= ny_) {
     clear();
     setOrigin(next);
-    return ok();
+    return;
   }
   // 1. Reset the slots of the cells that leave (old local coordinates); they are the
   //    slots of the cells that enter.
@@ -830,7 +836,6 @@ Check BasicVoxelMap<O>::recenter(const Vec3& c) {
       markDirtyLocal(ty);
     }
   }
-  return ok();
 }
 
 template <class O>
@@ -855,12 +860,38 @@ Check BasicVoxelMap<O>::copyOccupancyFrom(const BasicVoxelMap& other) {
   if (a.prob_hit != b.prob_hit || a.prob_miss != b.prob_miss || a.clamp_min != b.clamp_min ||
       a.clamp_max != b.clamp_max || a.occupancy_threshold != b.occupancy_threshold)
     return Error(Status::kInvalidArgument, "VoxelMap::copyOccupancyFrom: the maps differ in occupancy probabilities");
-  setOrigin(other.origin_);
+  // This map's counts are exact for its own states at all times. Following other's
+  // window (moveOrigin) keeps them exact; then only the cells whose occupied bit
+  // differs need their stencil added or removed, which for a map synced again after a
+  // few scans is far cheaper than the bulk rebuild. Past the break-even (about one
+  // flip per stencil row per cell of the window) the bulk rebuild runs instead. Both
+  // give the same counts.
+  moveOrigin(other.origin_);
   std::copy(other.value_.begin(), other.value_.end(), value_.begin());
   const std::uint32_t* src = other.info_.data();
   std::uint32_t* dst = info_.data();
-  for (std::size_t i = 0; i < num_cells_; ++i) dst[i] = src[i] & 3u;
-  recomputeCounts(fullLocal());
+  constexpr std::uint32_t kOcc = static_cast<std::uint32_t>(CellState::kOccupied);
+  const std::size_t limit =
+      static_cast<std::size_t>(kCopyBreakEven * static_cast<double>(num_cells_) /
+                               static_cast<double>(std::max<std::size_t>(stencil_.rows.size(), 1)));
+  flips_.clear();
+  bool incremental = true;
+  for (std::size_t i = 0; i < num_cells_; ++i) {
+    const std::uint32_t s = src[i] & 3u, d = dst[i] & 3u;
+    if (s == d) continue;
+    if (incremental && ((s == kOcc) != (d == kOcc))) {
+      if (flips_.size() < limit)
+        flips_.push_back(static_cast<std::uint32_t>(i));
+      else
+        incremental = false;
+    }
+    dst[i] = (dst[i] & ~3u) | s;
+  }
+  if (incremental) {
+    for (const std::uint32_t i : flips_) addStencil(i, (dst[i] & 3u) == kOcc ? 1 : -1);
+  } else {
+    recomputeCounts(fullLocal());
+  }
   if (!dist_.empty()) {
     num_dirty_ = 0;
     markDirtyLocal(fullLocal());

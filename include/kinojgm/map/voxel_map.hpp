@@ -349,8 +349,11 @@ class BasicVoxelMap {
   /// map this one would be had it been given the same scans, recenters and setState()
   /// calls as `other` (tested), so a second inflation of one sensor stream can be
   /// brought up to date only when it is read instead of at every scan. Cost: a copy
-  /// of the window and O(cells + runs * stencil rows), about 13 ms for the default
-  /// 20 x 20 x 5 m window. kInvalidArgument unless both maps have the same
+  /// of the window, a pass over its cells, and the stencils of the cells whose
+  /// occupied bit differs (this map first follows other's window as recenter() does);
+  /// when those are many (a first copy, a loaded world), the bulk rebuild instead:
+  /// O(cells + runs * stencil rows), about 13 ms for the default 20 x 20 x 5 m window
+  /// (BM_CopyOccupancy has both). kInvalidArgument unless both maps have the same
   /// resolution, window cells, z_min and occupancy probabilities; nothing changes then.
   Check copyOccupancyFrom(const BasicVoxelMap& other);
 
@@ -459,7 +462,13 @@ class BasicVoxelMap {
   // recenter(): the incremental count update is used while (occupied cells it moves) x
   // (stencil rows) <= this x (cells a rebuild reads); measured with BM_Recenter.
   static constexpr double kRecenterBreakEven = 1.0;
+  // copyOccupancyFrom(): the incremental count update is used while (cells whose
+  // occupied bit flips) x (stencil rows) <= this x (cells of the window).
+  static constexpr double kCopyBreakEven = 1.0;
   void recomputeCounts(const Box3i& local);
+  /// recenter() to the window whose lowest corner is voxel `next` (same z): the same
+  /// exact count update.
+  void moveOrigin(const Vec3i& next);
   template <class F>
   void forEachRowSegment(const Box3i& local, F&& f) const;
   void resetLocalBox(const Box3i& local);
@@ -501,6 +510,8 @@ class BasicVoxelMap {
   std::vector<std::int32_t> row_buf_;
   // Scratch of recenter(): occupied cells near the moving faces, (x, y, z) local.
   std::vector<std::int32_t> moved_;
+  // Scratch of copyOccupancyFrom(): the slots whose occupied bit flips.
+  std::vector<std::uint32_t> flips_;
 
   // Distance field.
   int dist_cells_{0};                 // ceil(distance_max / res)
