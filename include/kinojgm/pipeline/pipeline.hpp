@@ -31,10 +31,12 @@
 /// route planned in the step where the cycle takes effect, from the state measured
 /// then (planned from t's state it would start where the vehicle was one latency
 /// earlier). That rare step pays for the rescue or escape planning on the control
-/// thread, also with `replan_thread` (the rescue map's copy from the main map, 12.7 ms,
-/// is done in the cycle beforehand): on the demo flight at latency 0.2 s (5 rescues, an
-/// escape) up to 6.8 ms of control-thread CPU with the worker; inline, where that step
-/// also runs the rest of the cycle's replan and the copy, 12-35 ms. With local.latency = 0 a cycle
+/// thread, also with `replan_thread` (the rescue map's copy from the main map, 2-2.5 ms
+/// once it has been copied before, is done in the cycle beforehand): on the demo flight
+/// at latency 0.2 s up to 6.8 ms of control-thread CPU with the worker; inline, where
+/// that step also runs the rest of the cycle's replan and the copy, 5-17 ms. After an
+/// emergency route the main planner follows it (LocalPlanner::follow), so its next
+/// plan starts on that route one latency ahead. With local.latency = 0 a cycle
 /// runs in every step and takes effect at once (scans are inserted when they arrive).
 /// With local.latency > 0 the planner plans from where the committed route will be at
 /// t + latency (the new committed route keeps the old one up to there, so the switch
