@@ -91,7 +91,7 @@ local:
   h_step: 0.1
   max_h_candidates: 10
   safe_goal_backoff: 0.3
-  safe_max_expansions: 2000
+  safe_max_expansions: 800
   brake_deceleration: 2.0
   hold_duration: 0.5
   sample_spacing: 0.05

@@ -61,8 +61,12 @@ struct LocalPlannerOptions {
   double safe_goal_backoff{0.3};
   /// Work bound of each safe-route search (its SearchParams::max_expansions is the
   /// smaller of this and the caller's bound), >= 1: a replan may run up to
-  /// max_h_candidates + 1 of them.
-  std::size_t safe_max_expansions{2000};
+  /// max_h_candidates + 1 of them. A safe-route search costs about 10 us per
+  /// expansion; measured on the 100 Table II KinoJGM flights at latency 0 and at
+  /// 0.2 s, no search that needed more than 800 succeeded within 2000 (800 and 2000
+  /// gave the same 200 flights), so 800 bounds a replan's failing searches at about
+  /// 8 ms each instead of 21 ms (docs/BENCHMARKS.md, "Bounded step").
+  std::size_t safe_max_expansions{800};
   /// Braking deceleration of the straight safe-route candidate (tried before a
   /// search), capped so that the commanded acceleration stays within a_max under e_f,
   /// > 0 [m/s^2].
