@@ -10,7 +10,7 @@
 # the preset's rescues, escapes and brakes; each emergency route is planned from the
 # state measured when its cycle takes effect, in that step, and the plan after it
 # starts on it one latency ahead. On the demo flight (seed 1) the step CPU p99 is
-# 5.7-5.8 ms (the preset's 5.9-6.1 ms).
+# 5.5-5.6 ms (the preset's 5.9 ms).
 preset: kinojgm
 local:
   latency: 0.2
