@@ -207,37 +207,49 @@ void BM_CopyOccupancy(benchmark::State& state) {
   state.counters["cells"] = static_cast<double>(to.numCells());
 }
 
+/// A vehicle crossing the forest at 1.2 m/s, one depth scan per 0.1 s: advance() moves
+/// it by one scan's travel (0.1 m in x, 0.07 m in y) after inserting the scan taken
+/// where it is into *map, and starts again (clearing *map) at the far side.
+struct SensedCrossing {
+  const ObstacleWorld& world = forest();
+  DepthSensor sensor{[] {
+    DepthSensorParams sp;
+    sp.width = 80;
+    sp.height = 60;
+    return sp;
+  }()};
+  DepthScan scan;
+  const Vec3 start{-15.0, -12.0, 1.2}, step{0.1, 0.07, 0.0};
+  Vec3 p = start;
+  int k = 0;
+  void advance(VoxelMap* map) {
+    if (++k == 250) {
+      k = 0;
+      p = start;
+      map->clear();
+    }
+    if (world.distance(p) > 0.3 && sensor.scan(world, p, Quat(Eigen::AngleAxisd(0.6, Vec3::UnitZ())), &scan))
+      static_cast<void>(map->insertPointCloud(scan.origin_W, scan.points_W));
+    p += step;
+  }
+};
+
 /// The rescue map synced again as in flight: the main map (0.45 m) is built from the
-/// depth scans of a vehicle crossing the forest (as BM_RecenterSensed, 12 scans and
-/// recenters between syncs, 1.2 s of flight), then copied into the 0.3 m map that
-/// holds the previous sync: the incremental path (the cells that flipped since).
+/// scans of a SensedCrossing (12 scans and recenters between syncs, 1.2 s of flight),
+/// then copied into the 0.3 m map that holds the previous sync: the incremental path
+/// (the cells that flipped since).
 void BM_CopyOccupancyResync(benchmark::State& state) {
   VoxelMapParams mp = mapParams();
   mp.inflation = 0.45;
   VoxelMap from(mp);
   mp.inflation = 0.3;
   VoxelMap to(mp);
-  const ObstacleWorld& world = forest();
-  DepthSensorParams sp;
-  sp.width = 80;
-  sp.height = 60;
-  DepthSensor sensor(sp);
-  DepthScan scan;
-  const Vec3 start(-15.0, -12.0, 1.2), step(0.1, 0.07, 0.0);
-  Vec3 p = start;
-  int k = 0;
+  SensedCrossing crossing;
   for (auto _ : state) {
     state.PauseTiming();
     for (int s = 0; s < 12; ++s) {
-      if (++k == 250) {  // the far side: start again
-        k = 0;
-        p = start;
-        from.clear();
-      }
-      if (world.distance(p) > 0.3 && sensor.scan(world, p, Quat(Eigen::AngleAxisd(0.6, Vec3::UnitZ())), &scan))
-        static_cast<void>(from.insertPointCloud(scan.origin_W, scan.points_W));
-      p += step;
-      static_cast<void>(from.recenter(p));
+      crossing.advance(&from);
+      static_cast<void>(from.recenter(crossing.p));
     }
     state.ResumeTiming();
     auto c = to.copyOccupancyFrom(from);
@@ -246,32 +258,16 @@ void BM_CopyOccupancyResync(benchmark::State& state) {
   state.counters["cells"] = static_cast<double>(to.numCells());
 }
 
-/// Recentring as the Pipeline does: a map built from the depth scans of a vehicle
-/// crossing the forest, moved by one scan's travel (0.1 m in x, 0.07 m in y at
-/// 1.2 m/s and 10 Hz) after each scan; the scan's insertion is not timed.
+/// Recentring as the Pipeline does: a map built from the scans of a SensedCrossing,
+/// moved by one scan's travel after each scan; the scan's insertion is not timed.
 void BM_RecenterSensed(benchmark::State& state) {
   VoxelMap map(mapParams());
-  const ObstacleWorld& world = forest();
-  DepthSensorParams sp;
-  sp.width = 80;
-  sp.height = 60;
-  DepthSensor sensor(sp);
-  DepthScan scan;
-  const Vec3 start(-15.0, -12.0, 1.2), step(0.1, 0.07, 0.0);
-  Vec3 p = start;
-  int k = 0;
+  SensedCrossing crossing;
   for (auto _ : state) {
     state.PauseTiming();
-    if (++k == 250) {  // the far side: start again
-      k = 0;
-      p = start;
-      map.clear();
-    }
-    if (world.distance(p) > 0.3 && sensor.scan(world, p, Quat(Eigen::AngleAxisd(0.6, Vec3::UnitZ())), &scan))
-      static_cast<void>(map.insertPointCloud(scan.origin_W, scan.points_W));
-    p += step;
+    crossing.advance(&map);
     state.ResumeTiming();
-    auto c = map.recenter(p);
+    auto c = map.recenter(crossing.p);
     benchmark::DoNotOptimize(c);
   }
 }

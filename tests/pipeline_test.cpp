@@ -126,6 +126,21 @@ TEST(Pipeline, InlineCyclesInsertTheScansAndPlanInDifferentSteps) {
   EXPECT_GT(p.counters().replans, 0);
 }
 
+/// A depth scan from (0, 0, 1.5): a wall 0.38 m away in +x (inside the main margin,
+/// 0.45 m) and returns 6 m away in every direction the wall leaves open (known free
+/// space around it).
+std::vector<Vec3> wallBesideTheStart() {
+  std::vector<Vec3> wall;
+  for (double y = -1.5; y <= 1.5; y += 0.05)
+    for (double z = 0.8; z <= 2.2; z += 0.05) wall.emplace_back(0.38, y, z);
+  for (double az = 80.0; az <= 280.0; az += 2.0)
+    for (double el = -20.0; el <= 20.0; el += 4.0) {
+      const double a = az * kPi / 180.0, e = el * kPi / 180.0;
+      wall.push_back(Vec3(0, 0, 1.5) + 6.0 * Vec3(std::cos(e) * std::cos(a), std::cos(e) * std::sin(a), std::sin(e)));
+    }
+  return wall;
+}
+
 TEST(Pipeline, WithLatencyAnEmergencyRouteStartsFromTheStateMeasuredWhenItTakesEffect) {
   // The vehicle starts 0.38 m from a wall: inside the main margin (0.45 m), so the
   // cycle started at t = 0 plans a rescue or an escape. With latency 0.2 s it takes
@@ -137,16 +152,7 @@ TEST(Pipeline, WithLatencyAnEmergencyRouteStartsFromTheStateMeasuredWhenItTakesE
   const auto start = QuadrotorModel<double>::hoverState(Vec3(0, 0, 1.5));
   ASSERT_TRUE(p.reset(start, 0.0));
   ASSERT_TRUE(p.setGoal(Vec3(0, 8, 1.5)));
-  std::vector<Vec3> wall;
-  for (double y = -1.5; y <= 1.5; y += 0.05)
-    for (double z = 0.8; z <= 2.2; z += 0.05) wall.emplace_back(0.38, y, z);
-  // Known free space around it: returns 6 m away in every direction the wall leaves open.
-  for (double az = 80.0; az <= 280.0; az += 2.0)
-    for (double el = -20.0; el <= 20.0; el += 4.0) {
-      const double a = az * kPi / 180.0, e = el * kPi / 180.0;
-      wall.push_back(Vec3(0, 0, 1.5) + 6.0 * Vec3(std::cos(e) * std::cos(a), std::cos(e) * std::sin(a), std::sin(e)));
-    }
-  ASSERT_TRUE(p.addDepthScan(Vec3(0, 0, 1.5), wall));
+  ASSERT_TRUE(p.addDepthScan(Vec3(0, 0, 1.5), wallBesideTheStart()));
   for (double t : {0.0, 0.05, 0.1, 0.15}) {
     ASSERT_TRUE(p.setStateMeasurement(start));
     EXPECT_FALSE(p.step(t).replanned) << "t " << t;
@@ -175,15 +181,7 @@ TEST(Pipeline, WithLatencyThePlanAfterAnEmergencyRouteContinuesItWhereItTakesEff
   auto state = QuadrotorModel<double>::hoverState(Vec3(0, 0, 1.5));
   ASSERT_TRUE(p.reset(state, 0.0));
   ASSERT_TRUE(p.setGoal(Vec3(0, 8, 1.5)));
-  std::vector<Vec3> wall;
-  for (double y = -1.5; y <= 1.5; y += 0.05)
-    for (double z = 0.8; z <= 2.2; z += 0.05) wall.emplace_back(0.38, y, z);
-  for (double az = 80.0; az <= 280.0; az += 2.0)
-    for (double el = -20.0; el <= 20.0; el += 4.0) {
-      const double a = az * kPi / 180.0, e = el * kPi / 180.0;
-      wall.push_back(Vec3(0, 0, 1.5) + 6.0 * Vec3(std::cos(e) * std::cos(a), std::cos(e) * std::sin(a), std::sin(e)));
-    }
-  ASSERT_TRUE(p.addDepthScan(Vec3(0, 0, 1.5), wall));
+  ASSERT_TRUE(p.addDepthScan(Vec3(0, 0, 1.5), wallBesideTheStart()));
   int emergencies = 0, continued = 0;
   for (int k = 0; k <= 80; ++k) {
     const double t = 0.05 * k;
