@@ -455,6 +455,17 @@ TEST(GridAstar, ShortestLengthsAndReachabilityEqualAPlainDijkstra) {
     const GridPath path = astar.search((s.cast<double>().array() + 0.5).matrix() * 0.25,
                                        (g.cast<double>().array() + 0.5).matrix() * 0.25);
     const double ref = dijkstraLength(m, s, g);
+    // The dense index (with its interior shortcut) and the hash table visit the same
+    // cells in the same order: the same expansions and the same path.
+    GridAstarParams hashed;
+    hashed.dense_max_cells = 0;
+    GridAstar<BoolGridMap> by_hash(m, hashed);
+    const GridPath hp = by_hash.search(path.points.empty() ? (s.cast<double>().array() + 0.5).matrix() * 0.25
+                                                           : path.points.front(),
+                                       (g.cast<double>().array() + 0.5).matrix() * 0.25);
+    EXPECT_EQ(hp.status, path.status);
+    EXPECT_EQ(hp.expanded, path.expanded);
+    EXPECT_EQ(hp.points, path.points);
     if (std::isfinite(ref)) {
       ++reachable;
       ASSERT_EQ(path.status, Status::kOk) << path.message;

@@ -282,6 +282,15 @@ Status GridAstar<Map>::search(const Vec3& start, const Vec3& goal, GridPath* out
 
   constexpr double kS2 = 1.4142135623730951, kS3 = 1.7320508075688772;
   const double step_cost[4] = {0.0, r, kS2 * r, kS3 * r};
+  // Offsets of the 26 moves in the dense index, for cells whose whole 3 x 3 x 3 block
+  // lies inside it (the neighbour's slot is then the cell's plus the offset).
+  std::array<std::ptrdiff_t, 26> dense_off{};
+  if (dense_) {
+    for (std::size_t m = 0; m < moves_.size(); ++m) {
+      const Vec3i& d = moves_[m].d;
+      dense_off[m] = (static_cast<std::ptrdiff_t>(d.z()) * dense_n_.y() + d.y()) * dense_n_.x() + d.x();
+    }
+  }
   while (!heap_.empty()) {
     const HeapEntry e = popHeap();
     Cell& cur = cells_[e.cell];
@@ -304,13 +313,30 @@ Status GridAstar<Map>::search(const Vec3& start, const Vec3& goal, GridPath* out
     // The 3 x 3 x 3 block around the cell in one map query.
     const auto block = static_cast<std::uint32_t>(
         detail::voxelBlockMask(*map_, Vec3i(ci - Vec3i::Ones()), 3, r, params_.unknown_is_free));
-    for (const Move& mv : moves_) {
+    const Vec3i rel = ci - dense_lo_;
+    const bool interior = cur.dense && (rel.array() >= 1).all() && (rel.array() < dense_n_.array() - 1).all();
+    const std::size_t cslot = cur.slot;
+    for (std::size_t m = 0; m < moves_.size(); ++m) {
+      const Move& mv = moves_[m];
       if ((block & mv.need) != mv.need) continue;
       const Vec3i& d = mv.d;
       const int nnz = mv.nnz;
       const Vec3i ni = ci + d;
       const double ng = cg + step_cost[nnz];
-      const std::uint32_t nid = findOrAdd(ni, &added);
+      std::uint32_t nid;
+      if (interior) {
+        // findOrAdd's dense branch without its bounds test and index arithmetic.
+        const std::size_t at = static_cast<std::size_t>(static_cast<std::ptrdiff_t>(cslot) + dense_off[m]);
+        std::uint32_t& slot = dense_index_[at];
+        if (slot == detail::kNoNode) {
+          slot = static_cast<std::uint32_t>(cells_.size());
+          cells_.push_back(Cell{ni, std::numeric_limits<double>::infinity(), detail::kNoNode,
+                                static_cast<std::uint32_t>(at), false, true});
+        }
+        nid = slot;
+      } else {
+        nid = findOrAdd(ni, &added);
+      }
       Cell& n = cells_[nid];  // after findOrAdd: cells_ may have grown
       if (n.closed || ng >= n.g) continue;
       n.g = ng;
