@@ -43,4 +43,8 @@ if(KINOJGM_BUILD_TESTS)
       set_tests_properties(${name} PROPERTIES ENVIRONMENT "GLIBC_TUNABLES=glibc.cpu.hwcaps=-AVX2,-FMA,-FMA4")
     endforeach()
   endforeach()
+  # Held-out seed 59 in [0, 2, 0]: with the former 0.3 m rescue inflation a rescue and an
+  # escape took the vehicle to 0.248 m of a trunk (docs/BENCHMARKS.md, "The rescue
+  # inflation"); it must stay collision-free.
+  kinojgm_flight_test(fly_forest_seed59_wind0_2_0 59 "0,2,0")
 endif()

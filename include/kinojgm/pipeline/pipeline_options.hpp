@@ -67,8 +67,12 @@ struct PipelineOptions {
   double vehicle_radius{0.25};  ///< [m], > 0.
   /// Inflation of the second map, where an escape from inside the main margin looks
   /// for free space [m], in (vehicle_radius, map.inflation]. That map holds the main
-  /// map's occupancy, copied when a rescue or an escape reads it.
-  double rescue_inflation{0.3};
+  /// map's occupancy, copied when a rescue or an escape reads it. 0.35: at 0.3 a rescue
+  /// route may skim a trunk at 0.3 m of voxel-centre distance, 5 cm over the radius,
+  /// less than the 0.1 m voxels' quantisation plus the tracking error in wind (held-out
+  /// seed 59 [0,2,0]: a rescue, then an escape, to a true clearance of 0.248 m;
+  /// docs/BENCHMARKS.md, "The rescue inflation").
+  double rescue_inflation{0.35};
   /// Altitude band every route stays in [m] (local/altitude_band.hpp), band_min < band_max.
   double band_min{1.0};
   double band_max{2.4};
