@@ -12,7 +12,7 @@ use_corridors: true
 control_period: 0.05
 scan_period: 0.1
 vehicle_radius: 0.25
-rescue_inflation: 0.3
+rescue_inflation: 0.35
 band_min: 1.0
 band_max: 2.4
 imu_filter_time_constant: 0.2
