@@ -55,3 +55,17 @@ if(KINOJGM_BUILD_TESTS AND TARGET table2_closed_loop)
                    "${CMAKE_CURRENT_BINARY_DIR}/table2_smoke")
   set_tests_properties(table2_closed_loop_smoke PROPERTIES LABELS flight TIMEOUT 1200)
 endif()
+
+# hpipm_compare: RiccatiIpm against HPIPM on the same QPs (issue 19). HPIPM and BLASFEO
+# are not Debian packages: build them outside the project and configure with
+# -DKINOJGM_HPIPM_DIR=<their install prefix> (docs/BENCHMARKS.md, "RiccatiIpm against HPIPM").
+set(KINOJGM_HPIPM_DIR "" CACHE PATH "Install prefix of HPIPM and BLASFEO, for benchmarks/hpipm_compare (optional)")
+if(KINOJGM_HPIPM_DIR)
+  find_library(KINOJGM_HPIPM_LIB hpipm PATHS "${KINOJGM_HPIPM_DIR}/lib" NO_DEFAULT_PATH REQUIRED)
+  find_library(KINOJGM_BLASFEO_LIB blasfeo PATHS "${KINOJGM_HPIPM_DIR}/lib" NO_DEFAULT_PATH REQUIRED)
+  add_executable(hpipm_compare "${CMAKE_CURRENT_SOURCE_DIR}/hpipm_compare.cpp")
+  target_include_directories(hpipm_compare PRIVATE "${PROJECT_SOURCE_DIR}/tests" "${CMAKE_CURRENT_SOURCE_DIR}")
+  target_include_directories(hpipm_compare SYSTEM PRIVATE "${KINOJGM_HPIPM_DIR}/include")
+  target_link_libraries(hpipm_compare PRIVATE kinojgm::kinojgm benchmark::benchmark kinojgm_project_options
+                                              "${KINOJGM_HPIPM_LIB}" "${KINOJGM_BLASFEO_LIB}" m)
+endif()

@@ -423,4 +423,7 @@ BENCHMARK(BM_RiccatiIpmPhase)
 
 }  // namespace
 
+// benchmarks/hpipm_compare.cpp includes this file for its QP instances.
+#ifndef KINOJGM_MPC_BENCH_NO_MAIN
 BENCHMARK_MAIN();
+#endif
