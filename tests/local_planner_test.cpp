@@ -455,5 +455,23 @@ TEST(LocalPlanner, DisturbanceAwareKinoRsWholeRoutesAreCommittableUnderWind) {
   }
 }
 
+TEST(LocalPlanner, SafeRouteSearchesUseKnownSpaceTheirBoundAndNoGuideUnlessAsked) {
+  SearchParams search = searchParams();
+  search.unknown_is_free = true;
+  search.max_expansions = 0;  // unbounded: the safe searches take safe_max_expansions
+  const SearchParams off = detail::safeSearchParams(search, 800, false);
+  EXPECT_FALSE(off.unknown_is_free);
+  EXPECT_EQ(off.max_expansions, 800u);
+  EXPECT_EQ(off.kino_jss.guide_cell_voxels, 0);
+  EXPECT_EQ(off.kino_jss.escape_motions, search.kino_jss.escape_motions);  // the other stages stay
+  const SearchParams on = detail::safeSearchParams(search, 800, true);
+  EXPECT_EQ(on.kino_jss.guide_cell_voxels, search.kino_jss.guide_cell_voxels);
+  EXPECT_GT(on.kino_jss.guide_cell_voxels, 0);
+  search.max_expansions = 300;  // a tighter caller bound wins
+  EXPECT_EQ(detail::safeSearchParams(search, 800, false).max_expansions, 300u);
+  EXPECT_TRUE(LocalPlannerOptions{}.validate());
+  EXPECT_FALSE(LocalPlannerOptions{}.safe_guide);
+}
+
 }  // namespace
 }  // namespace kinojgm

@@ -113,6 +113,7 @@ void eachField(F&& f, O&... o) {
   KF(local.max_h_candidates);
   KF(local.safe_goal_backoff);
   KF(local.safe_max_expansions);
+  KF(local.safe_guide);
   KF(local.brake_deceleration);
   KF(local.hold_duration);
   KF(local.sample_spacing);

@@ -228,6 +228,7 @@ void describe(V& v, LocalPlannerOptions& p) {
   v("max_h_candidates", p.max_h_candidates);
   v("safe_goal_backoff", p.safe_goal_backoff);
   v("safe_max_expansions", p.safe_max_expansions);
+  v("safe_guide", p.safe_guide);
   v("brake_deceleration", p.brake_deceleration);
   v("hold_duration", p.hold_duration);
   v("sample_spacing", p.sample_spacing);

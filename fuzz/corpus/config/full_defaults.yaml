@@ -92,6 +92,7 @@ local:
   max_h_candidates: 10
   safe_goal_backoff: 0.3
   safe_max_expansions: 800
+  safe_guide: false
   brake_deceleration: 2.0
   hold_duration: 0.5
   sample_spacing: 0.05

@@ -25,6 +25,14 @@ inline SearchParams withUnknown(SearchParams p, bool unknown_is_free, std::size_
   return p;
 }
 
+/// The safe-route searches' parameters: known space only, the work bound, and Kino-JSS's
+/// guided stage only when `guide` (LocalPlannerOptions::safe_guide).
+inline SearchParams safeSearchParams(const SearchParams& search, std::size_t max_expansions, bool guide) {
+  SearchParams p = withUnknown(search, false, max_expansions);
+  if (!guide) p.kino_jss.guide_cell_voxels = 0;
+  return p;
+}
+
 inline GridAstarParams optimisticGuide(GridAstarParams g) {
   g.unknown_is_free = true;
   return g;
@@ -49,7 +57,7 @@ LocalPlanner<Map, Searcher>::LocalPlanner(const Map& map, const SearchParams& se
     : map_(&map),
       options_(detail::validatedLocalPlannerOptions(options)),
       whole_params_(detail::withUnknown(search, true, 0)),
-      safe_params_(detail::withUnknown(search, false, options.safe_max_expansions)),
+      safe_params_(detail::safeSearchParams(search, options.safe_max_expansions, options.safe_guide)),
       whole_(map, whole_params_),
       safe_(map, safe_params_),
       // The guide indexes its cells by a dense array over the window (allocated at

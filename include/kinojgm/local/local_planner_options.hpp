@@ -67,6 +67,17 @@ struct LocalPlannerOptions {
   /// gave the same 200 flights), so 800 bounds a replan's failing searches at about
   /// 8 ms each instead of 21 ms (docs/BENCHMARKS.md, "Bounded step").
   std::size_t safe_max_expansions{800};
+  /// Whether a safe-route search with Kino-JSS may escalate to its guided stage (the
+  /// geodesic guide, KinoJssParams::guide_cell_voxels); false gives it the stages plain
+  /// -> fine closed set -> escape motions. Safe routes are short and end at rest in
+  /// known free space, where the guide (a Dijkstra over the map window, built when
+  /// the plain stage fails) does not help: on the 100 Table II KinoJGM flights
+  /// (latency 0) 1 of 25 000 safe searches succeeded in the guided stage, 1 383 in
+  /// the fine one, 129 with escape motions. Without it the same 200 flights at
+  /// latency 0 (seeds 1..100) are identical in every outcome field and their safe
+  /// searches take 26 % less time; at latency 0.2 one flight of 100 changes
+  /// (docs/BENCHMARKS.md, "Safe-route searches without the guide"). Not used by KinoRs.
+  bool safe_guide{false};
   /// Braking deceleration of the straight safe-route candidate (tried before a
   /// search), capped so that the commanded acceleration stays within a_max under e_f,
   /// > 0 [m/s^2].
