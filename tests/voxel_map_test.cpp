@@ -717,6 +717,68 @@ TEST(VoxelMapRecenter, CellsInBothWindowsKeepTheirValuesAndCellsThatLeftReadUnkn
   }
 }
 
+// A map not yet written (construction, clear()) only moves its origin on recenter();
+// once written, every recenter moves its cells. Both must give the map that the full
+// move of every cell gives: `fresh` takes the short cut until its first scan and after
+// clear(), `written` (one voxel set and reset before the first recenter, so that it has
+// been written but holds the same cells) never does. Same recenters, scans and clears;
+// every cell, the inflated layer and the distance field must agree bit for bit.
+TEST(VoxelMapRecenter, AMapNotYetWrittenMovesOnlyItsOriginAndEndsAsTheFullyMovedMap) {
+  const ObstacleWorld world = smallForest(16.0, 90, 29, {Vec3(0, 0, 1)});
+  VoxelMapParams mp;
+  mp.window_size = Vec3(5.0, 4.0, 2.0);
+  mp.max_range = 3.0;
+  mp.distance_field = true;
+  VoxelMap fresh(mp), written(mp);
+  const Vec3i probe = written.toIndex(Vec3(0.05, 0.05, 1.05));
+  ASSERT_TRUE(written.setState(probe, CellState::kOccupied));
+  ASSERT_TRUE(written.setState(probe, CellState::kUnknown));
+  DepthSensor sensor = ringSensor();
+  DepthScan scan;
+  Rng rng(31);
+  Vec3 centre(0, 0, 1);
+  int scans = 0;
+  for (int step = 0; step < 30; ++step) {
+    // Partial moves, moves past the window, and a clear() half way.
+    Vec3 move(rng.uniform(-1.5, 1.5), rng.uniform(-1.5, 1.5), 0);
+    if (step % 7 == 3) move = Vec3(-6.0, 5.5, 0);
+    centre += move;
+    ASSERT_TRUE(fresh.recenter(centre));
+    ASSERT_TRUE(written.recenter(centre));
+    if (step == 15) {
+      fresh.clear();
+      written.clear();
+      ASSERT_TRUE(written.setState(written.toIndex(centre), CellState::kFree));
+      ASSERT_TRUE(written.setState(written.toIndex(centre), CellState::kUnknown));
+    }
+    // No scans in the first three steps and right after the clear: moves of maps
+    // with nothing in them.
+    const Vec3 pos(centre.x(), centre.y(), 1.0);
+    if (step >= 3 && step != 15 && step != 16 && world.distance(pos) > 0.2) {
+      ASSERT_TRUE(sensor.scan(world, pos, Quat::Identity(), &scan));
+      ASSERT_TRUE(fresh.insertPointCloud(scan.origin_W, scan.points_W));
+      ASSERT_TRUE(written.insertPointCloud(scan.origin_W, scan.points_W));
+      ++scans;
+    }
+    ASSERT_TRUE(fresh.updateDistanceField());
+    ASSERT_TRUE(written.updateDistanceField());
+    ASSERT_EQ(fresh.window().min, written.window().min) << "step " << step;
+    int known = 0;
+    forEachWindowVoxel(fresh, [&](const Vec3i& g) {
+      known += fresh.state(g) != CellState::kUnknown;
+      ASSERT_EQ(fresh.value(g), written.value(g)) << "step " << step << " at " << g.transpose();
+      ASSERT_EQ(fresh.state(g), written.state(g)) << "step " << step << " at " << g.transpose();
+      ASSERT_EQ(fresh.isFree(g, false), written.isFree(g, false)) << "step " << step << " at " << g.transpose();
+      ASSERT_EQ(fresh.distance(g), written.distance(g)) << "step " << step << " at " << g.transpose();
+    });
+    if (step < 3) {
+      ASSERT_EQ(known, 0);
+    }
+    ASSERT_TRUE(inflationMatchesBruteForce(fresh)) << "step " << step;
+  }
+  EXPECT_GT(scans, 20);
+}
+
 TEST(VoxelMapRecenter, MatchesAMapRebuiltFromTheSameScansOnCellsThatNeverLeft) {
   const ObstacleWorld world = smallForest(16.0, 90, 21, {Vec3(0, 0, 1)});
   VoxelMapParams mp;

@@ -216,6 +216,7 @@ Result<InsertStats> BasicVoxelMap<O>::insertPointCloud(const Vec3& origin_W, con
 
   InsertStats st;
   st.points = n;
+  if (n > 0) pristine_ = false;
   constexpr std::size_t kMinRaysPerThread = 2048;
   if (params_.insert_threads > 1 && n >= 2 * kMinRaysPerThread) {
     walkThreaded(ctx, points, n, &st);
@@ -712,8 +713,8 @@ template <class O>
 void BasicVoxelMap<O>::moveOrigin(const Vec3i& next) {
   const int dx = next.x() - origin_.x(), dy = next.y() - origin_.y();
   if (dx == 0 && dy == 0) return;
-  if (std::abs(dx) >= nx_ || std::abs(dy) >= ny_) {
-    clear();
+  if (pristine_ || std::abs(dx) >= nx_ || std::abs(dy) >= ny_) {
+    clear();  // (nothing to reset in a map not yet written: every cell is Unknown)
     setOrigin(next);
     return;
   }
@@ -840,6 +841,10 @@ void BasicVoxelMap<O>::moveOrigin(const Vec3i& next) {
 
 template <class O>
 void BasicVoxelMap<O>::clear() {
+  if (pristine_) {  // every cell is as the fills below would leave it
+    num_dirty_ = 0;
+    return;
+  }
   std::fill(value_.begin(), value_.end(), occ_.prior());
   std::fill(info_.begin(), info_.end(), 0u);
   std::fill(mark_.begin(), mark_.end(), std::uint8_t{0});
@@ -847,6 +852,7 @@ void BasicVoxelMap<O>::clear() {
     std::fill(dist_.begin(), dist_.end(), static_cast<float>(params_.distance_max));
     num_dirty_ = 0;
   }
+  pristine_ = true;
 }
 
 template <class O>
@@ -867,6 +873,7 @@ Check BasicVoxelMap<O>::copyOccupancyFrom(const BasicVoxelMap& other) {
   // flip per stencil row per cell of the window) the bulk rebuild runs instead. Both
   // give the same counts.
   moveOrigin(other.origin_);
+  pristine_ = false;
   std::copy(other.value_.begin(), other.value_.end(), value_.begin());
   const std::uint32_t* src = other.info_.data();
   std::uint32_t* dst = info_.data();
@@ -904,6 +911,7 @@ Check BasicVoxelMap<O>::setState(const Vec3i& idx, CellState s) {
   if (s == CellState::kOutOfWindow) return Error(Status::kInvalidArgument, "VoxelMap::setState: kOutOfWindow is not a cell state");
   std::size_t i = 0;
   if (!locate(idx, &i)) return Error(Status::kOutOfBounds, "VoxelMap::setState: voxel outside the window");
+  pristine_ = false;
   value_[i] = s == CellState::kOccupied ? occ_.certainlyOccupied()
                                         : (s == CellState::kFree ? occ_.certainlyFree() : occ_.prior());
   const std::uint32_t info = info_[i];
@@ -924,6 +932,7 @@ Check BasicVoxelMap<O>::setState(const Vec3i& idx, CellState s) {
 
 template <class O>
 std::size_t BasicVoxelMap<O>::loadWorld(const ObstacleWorld& world) {
+  pristine_ = false;
   std::fill(value_.begin(), value_.end(), occ_.certainlyFree());
   std::fill(info_.begin(), info_.end(), static_cast<std::uint32_t>(CellState::kFree));
   std::fill(mark_.begin(), mark_.end(), std::uint8_t{0});

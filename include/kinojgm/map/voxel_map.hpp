@@ -320,7 +320,9 @@ class BasicVoxelMap {
   /// cells that leave are reset to Unknown, the cells in both windows keep their
   /// values exactly, and the inflation counts near the moving faces are recomputed.
   /// O(cells leaving + cells within the stencil extent of the trailing faces); a move
-  /// by a window width or more resets the whole window. No allocation after warm-up.
+  /// by a window width or more resets the whole window. A map that has not been
+  /// written since construction or clear() only moves its origin (O(1): the first
+  /// recenter on the vehicle). No allocation after warm-up.
   /// kInvalidArgument for non-finite c, kOutOfBounds beyond 2^29 voxels from 0.
   Check recenter(const Vec3& c);
 
@@ -339,7 +341,8 @@ class BasicVoxelMap {
   /// kInvalidArgument for CellState::kOutOfWindow.
   Check setState(const Vec3i& idx, CellState s);
 
-  /// Resets every cell to Unknown (the window stays where it is).
+  /// Resets every cell to Unknown (the window stays where it is). No work when no cell
+  /// has been written since construction or the last clear().
   void clear();
 
   /// Makes this map's occupancy that of `other` while keeping this map's own
@@ -493,6 +496,12 @@ class BasicVoxelMap {
 
   std::vector<Value> value_;
   std::vector<std::uint32_t> info_;  // count << 2 | CellState
+  // True while no cell has been written since construction or clear(): every cell is
+  // Unknown at the prior with count 0, every mark 0, the distance field at
+  // distance_max. A move of the window then only sets the origin (the first recenter
+  // on the vehicle reset most of the window's cells: 2-4 ms on the demo's 2 M cells).
+  // Every writer of a cell resets it (conservatively: before it writes).
+  bool pristine_{true};
   // Per scan, indexed by local linear index (z * ny + y) * nx + x: 0 untouched, 1
   // miss queued, 2 hit queued; the lists hold local linear indices. Three bytes of
   // padding past the last cell for the AVX2 walk's 4-byte gathers.
