@@ -216,6 +216,38 @@ TEST(LocalPlanner, ALocalGoalThatAWallPutsFarBeyondTheHorizonAlongTheWayIsReplac
   EXPECT_TRUE(k.band.isFree(moved.local_goal, true));
 }
 
+TEST(LocalPlanner, TheGoalIsGivenUpAsLocalGoalWhenTheWayToItRunsFarBeyondTheHorizon) {
+  // G is 7 m ahead in a known empty world: G' = G. Then a wall (x = 4 m, y < 8 m)
+  // appears between the vehicle and G: G is still 7 m away in a straight line, but
+  // the way to it runs round the wall's end (about 19 m). Once a whole route has shown
+  // it, G' follows the guide (past the wall's end, within the horizon) instead of
+  // staying at G; once the wall is gone, G is the local goal again.
+  KnownWorld k;
+  LocalPlanner<Band> planner(k.band, searchParams());
+  const Vec3 goal(7, 0, 1.5);
+  const KinoState at{Vec3(0, 0, 1.5), Vec3::Zero()};
+  const LocalPlan first = planner.replan(0.0, at, goal, Vec3::Zero());
+  ASSERT_EQ(first.status, Status::kOk) << first.message;
+  ASSERT_EQ(first.local_goal, goal);
+  const ObstacleWorld open = k.world;
+  ASSERT_TRUE(k.world.addBox(Box{Vec3(3.8, -30.0, -1.0), Vec3(4.2, 8.0, 5.0)}));
+  k.map.loadWorld(k.world);
+  const LocalPlan second = planner.replan(0.25, at, goal, Vec3::Zero());
+  ASSERT_EQ(second.status, Status::kOk) << second.message;
+  EXPECT_EQ(second.local_goal, goal) << "the last whole route (7 m) says nothing of the wall yet";
+  EXPECT_GT(second.whole.length(), 15.0);
+  const LocalPlan& walled = planner.replan(0.5, at, goal, Vec3::Zero());
+  EXPECT_TRUE(walled.stats.goal_moved);
+  EXPECT_GT((walled.local_goal - goal).norm(), 1.0);
+  EXPECT_GT(walled.local_goal.y(), 4.0) << "G' lies along the way round the wall's end";
+  EXPECT_LT((walled.local_goal - at.p).norm(), 8.5 + 0.1);
+  EXPECT_TRUE(k.band.isFree(walled.local_goal, true));
+  k.world = open;
+  k.map.loadWorld(k.world);
+  const LocalPlan& reopened = planner.replan(0.75, at, goal, Vec3::Zero());
+  EXPECT_EQ(reopened.local_goal, goal);
+}
+
 TEST(LocalPlanner, BadInputIsRejectedAndKeepsTheCommittedRoute) {
   PartlySeen s(149, 3);
   LocalPlannerOptions o;

@@ -73,6 +73,7 @@ void LocalPlanner<Map, Searcher>::reset() {
   committed_is_brake_ = false;
   has_local_goal_ = false;
   has_whole_length_ = false;
+  goal_detour_ = false;
   last_replan_ = -std::numeric_limits<double>::infinity();
   whole_failures_ = 0;
   committed_.reset(Vec3::Zero());
@@ -260,11 +261,33 @@ bool LocalPlanner<Map, Searcher>::chooseLocalGoal(const Vec3& a, const Vec3& goa
   if (!(goal_ == goal)) {
     goal_ = goal;
     has_local_goal_ = false;
+    goal_detour_ = false;
   }
+  const double inf = std::numeric_limits<double>::infinity();
+  const double whole_left = has_whole_length_ ? std::max(0.0, whole_length_ - (a - whole_start_).norm()) : 0.0;
+  const double guide_limit = options_.horizon * (1.0 + options_.goal_switch_ratio) + options_.goal_switch_margin;
+  const bool whole_far =
+      whole_left > options_.horizon * (1.0 + options_.goal_switch_whole_ratio) + options_.goal_switch_margin;
+  const auto withinHorizon = [&](double guide_to_goal) { return guide_to_goal <= guide_limit && !whole_far; };
+  // G itself, once it is G', is held to the horizon rule of every G' too: near in a
+  // straight line but behind a wall the map has grown, the whole routes to it run far
+  // around, and another way may win at each replan (seed 4 [0,2,0] with glibc's
+  // AVX2/FMA variants masked: whole routes of 13-24 m and guides of 12-16 m to a G
+  // 6-8 m away, the vehicle turning between two ways for 25 s until the time limit).
+  // When the last whole route and the guide are both that long, G' follows the guide
+  // (with its hysteresis), and G comes back only when the guide to it is near again.
+  // A guide that fails proves nothing here: G stays, as before.
+  int goal_near = -1;  // the guide to G within the horizon (1), beyond it (0), not yet asked (-1)
+  const auto guideToGoalNear = [&] {
+    if (goal_near < 0) goal_near = guideSearch(a, goal, plan) != Status::kOk || guide_path_.length <= guide_limit;
+    return goal_near == 1;
+  };
   const bool terminal = has_local_goal_ && (local_goal_ - goal).norm() < 1e-9;
+  if (terminal && has_whole_length_ && whole_far && !guideToGoalNear()) goal_detour_ = true;
   // The current G' may stay when it is still usable at all.
   const bool usable = has_local_goal_ && whole_failures_ < options_.goal_failures && map_->isFree(local_goal_, true) &&
-                      (terminal || (inMargin(local_goal_) && (local_goal_ - a).norm() > options_.refresh_distance));
+                      (terminal || (inMargin(local_goal_) && (local_goal_ - a).norm() > options_.refresh_distance)) &&
+                      !(terminal && goal_detour_);
   if (usable && terminal) {
     plan->local_goal = local_goal_;
     return true;
@@ -279,7 +302,11 @@ bool LocalPlanner<Map, Searcher>::chooseLocalGoal(const Vec3& a, const Vec3& goa
     return true;
   };
   // G itself when it is within the horizon and free.
-  if ((goal - a).norm() <= options_.horizon && inMargin(goal) && map_->isFree(goal, true)) return choose(goal);
+  if ((goal - a).norm() <= options_.horizon && inMargin(goal) && map_->isFree(goal, true) &&
+      (!goal_detour_ || guideToGoalNear())) {
+    goal_detour_ = false;
+    return choose(goal);
+  }
 
   // The hysteresis test below compares the guide's way through the current G' (A ->
   // G' -> T, T the target G clamped into the window and moved free) with the fresh
@@ -289,15 +316,9 @@ bool LocalPlanner<Map, Searcher>::chooseLocalGoal(const Vec3& a, const Vec3& goa
   // the longest of the three searches, is then not run. (The same decision, except
   // that a fresh guide proposing G' itself would also have reset the whole-route
   // failure count.)
-  const double inf = std::numeric_limits<double>::infinity();
   double first = inf, via = inf;
   bool have_via = false;
   Vec3 via_target = a;
-  const double whole_left = has_whole_length_ ? std::max(0.0, whole_length_ - (a - whole_start_).norm()) : 0.0;
-  const auto withinHorizon = [&](double guide_to_goal) {
-    return guide_to_goal <= options_.horizon * (1.0 + options_.goal_switch_ratio) + options_.goal_switch_margin &&
-           whole_left <= options_.horizon * (1.0 + options_.goal_switch_whole_ratio) + options_.goal_switch_margin;
-  };
   if (usable && freeNear(goal.cwiseMax(lo).cwiseMin(hi), &via_target)) {
     have_via = true;
     if (guideSearch(a, local_goal_, plan) == Status::kOk) {
@@ -400,6 +421,7 @@ void LocalPlanner<Map, Searcher>::discardPrepared() {
   has_local_goal_ = g.has_local_goal;
   whole_failures_ = g.whole_failures;
   has_whole_length_ = g.has_whole_length;
+  goal_detour_ = g.goal_detour;
   prepared_.valid = false;
 }
 
@@ -421,7 +443,7 @@ void LocalPlanner<Map, Searcher>::prepare(double t, const KinoState& state, cons
   bool on_route = false;
   const KinoState a = planStart(t, state, &on_route);
   Prepared& saved = prepared_;  // the G' state before the choice, restored if it is not used
-  saved.goal_state = {goal_, local_goal_, has_local_goal_, whole_failures_, has_whole_length_};
+  saved.goal_state = {goal_, local_goal_, has_local_goal_, whole_failures_, has_whole_length_, goal_detour_};
   LocalPlan& scratch = prepare_scratch_;
   scratch.stats = LocalPlanStats{};
   Prepared& pre = prepared_;

@@ -19,7 +19,10 @@ namespace kinojgm {
 struct LocalPlannerOptions {
   // ---- the next goal G' ----
   /// G' lies this far along the geometric guide from the plan's start (or at G when
-  /// G is nearer), > 0. The demo's window reaches 10 m from the vehicle.
+  /// G is nearer), > 0. The demo's window reaches 10 m from the vehicle. G itself is
+  /// held to the rule of goal_switch_whole_ratio below too: when the last whole route
+  /// to it and the guide to it both run far beyond the horizon, G' follows the guide
+  /// until the guide to G is within the horizon again.
   double horizon{8.5};
   /// G' is kept at least this far inside the map's window, >= 0.
   double window_margin{1.0};
