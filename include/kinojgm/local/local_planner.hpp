@@ -204,11 +204,11 @@ class LocalPlanner {
   /// The last whole route found towards local_goal_: its length and its start (for
   /// the hysteresis of G', which also compares the way the searcher actually found).
   bool has_whole_length_{false};
+  double whole_length_{0.0};
+  Vec3 whole_start_{Vec3::Zero()};
   /// G was given up as G' because the way to it is far beyond the horizon; until it is
   /// chosen again it must be near along the guide too (see chooseLocalGoal).
   bool goal_detour_{false};
-  double whole_length_{0.0};
-  Vec3 whole_start_{Vec3::Zero()};
   double last_replan_{-std::numeric_limits<double>::infinity()};
   // prepare()'s choice of G', for the replan() with the same inputs.
   struct Prepared {
