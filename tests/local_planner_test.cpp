@@ -248,6 +248,66 @@ TEST(LocalPlanner, TheGoalIsGivenUpAsLocalGoalWhenTheWayToItRunsFarBeyondTheHori
   EXPECT_EQ(reopened.local_goal, goal);
 }
 
+/// A searcher that returns the straight rest-to-rest route from the start to the goal
+/// (accelerating at 2 m/s^2, then braking) without asking the map: the whole route a
+/// real search returns when its samples, half a voxel apart, step over the corner of
+/// an inflated voxel.
+template <class Map>
+struct StraightLineSearcher {
+  StraightLineSearcher(const Map&, const SearchParams& params) : params_(params) {}
+  const SearchParams& params() const { return params_; }
+  Status search(const KinoState& start, const KinoState& goal, const Vec3& e_f, SearchResult* out) {
+    const Vec3 d = goal.p - start.p;
+    const double a = 2.0, half = std::sqrt(d.norm() / a);
+    out->route.reset(start.p, Vec3::Zero());
+    for (const double sign : {1.0, -1.0}) {
+      RouteSegment s;
+      s.a0 = sign * a * d.normalized();
+      s.a_cmd0 = s.a0 - e_f;
+      s.duration = half;
+      out->route.append(s);
+    }
+    out->status = Status::kOk;
+    return out->status;
+  }
+  SearchParams params_;
+};
+
+TEST(LocalPlanner, AStartAtRestOnTheMarginsEdgeWhoseRouteEntersTheMarginAtOnceIsReportedNotHeld) {
+  // A box 1 m ahead; the vehicle at rest 5 mm before its margin, the whole route going
+  // straight through the margin (as a route whose search samples stepped over it). A
+  // is the only commit point: holding there, the next replan would find the same
+  // route again (seed 72 [0,2,0] held 55 s this way). The planner reports the start as
+  // on the margin's edge (kStartInCollision: the Pipeline's rescue moves it off).
+  KnownWorld k;
+  ASSERT_TRUE(k.world.addBox(Box{Vec3(1.0, 0.0, -1.0), Vec3(1.4, 1.0, 5.0)}));
+  k.map.loadWorld(k.world);
+  double x_edge = 0.0;
+  while (k.band.isFree(Vec3(x_edge + 0.001, 0.2, 1.5), false)) x_edge += 0.001;
+  ASSERT_GT(x_edge, 0.3);
+  ASSERT_LT(x_edge, 0.6);
+  const KinoState at_edge{Vec3(x_edge - 0.005, 0.2, 1.5), Vec3::Zero()};
+  const Vec3 goal(7.0, 0.2, 1.5);  // free, within the horizon: G' = G
+  ASSERT_TRUE(k.band.isFree(goal, false));
+  LocalPlanner<Band, StraightLineSearcher<Band>> planner(k.band, searchParams());
+  for (int i = 0; i < 2; ++i) {  // the same start, the same answer
+    const LocalPlan& plan = planner.replan(0.25 * i, at_edge, goal, Vec3::Zero());
+    EXPECT_EQ(plan.status, Status::kStartInCollision) << plan.message;
+    EXPECT_NE(plan.message.find("edge"), std::string::npos) << plan.message;
+  }
+  // Moving faster than edge_rest_speed, or with the rule off, A is committed (a brake
+  // or a hold), as for any route leaving known free space at once.
+  const KinoState moving{at_edge.p, Vec3(1.0, 0.0, 0.0)};
+  LocalPlanner<Band, StraightLineSearcher<Band>> fresh(k.band, searchParams());
+  EXPECT_NE(fresh.replan(0.0, moving, goal, Vec3::Zero()).status, Status::kStartInCollision);
+  LocalPlannerOptions off;
+  off.edge_rest_speed = 0.0;
+  LocalPlanner<Band, StraightLineSearcher<Band>> old_rule(k.band, searchParams(), off);
+  const LocalPlan& held = old_rule.replan(0.0, at_edge, goal, Vec3::Zero());
+  EXPECT_EQ(held.status, Status::kOk) << held.message;
+  EXPECT_LT((held.committed.endPosition() - at_edge.p).norm(), 1e-9) << "the hold at A";
+}
+
 TEST(LocalPlanner, BadInputIsRejectedAndKeepsTheCommittedRoute) {
   PartlySeen s(149, 3);
   LocalPlannerOptions o;

@@ -111,6 +111,7 @@ void eachField(F&& f, O&... o) {
   KF(local.guide.dense_max_cells);
   KF(local.h_step);
   KF(local.max_h_candidates);
+  KF(local.edge_rest_speed);
   KF(local.safe_goal_backoff);
   KF(local.safe_max_expansions);
   KF(local.safe_guide);

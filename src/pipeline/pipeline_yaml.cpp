@@ -226,6 +226,7 @@ void describe(V& v, LocalPlannerOptions& p) {
   v("guide", p.guide);
   v("h_step", p.h_step);
   v("max_h_candidates", p.max_h_candidates);
+  v("edge_rest_speed", p.edge_rest_speed);
   v("safe_goal_backoff", p.safe_goal_backoff);
   v("safe_max_expansions", p.safe_max_expansions);
   v("safe_guide", p.safe_guide);

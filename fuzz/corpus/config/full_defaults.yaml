@@ -90,6 +90,7 @@ local:
     dense_max_cells: 33554432
   h_step: 0.1
   max_h_candidates: 10
+  edge_rest_speed: 0.5
   safe_goal_backoff: 0.3
   safe_max_expansions: 800
   safe_guide: false

@@ -592,7 +592,20 @@ const LocalPlan& LocalPlanner<Map, Searcher>::replan(double t, const KinoState& 
         return true;
       };
       bool done = false;
-      if (t_exit < 0.0) {
+      bool on_edge = false;
+      if (t_exit >= 0.0 && t_exit < options_.h_step && a.v.norm() < options_.edge_rest_speed) {
+        // On the margin's edge (LocalPlannerOptions::edge_rest_speed): the route clips
+        // a known obstacle's margin at once. Seed 72 [0,2,0]: at rest 1 cm outside the
+        // main margin, every whole route clipped an inflated voxel's corner for 0.03 s
+        // between the search's samples; A was the only commit point and the vehicle held
+        // there for 55 s, replanning the same route.
+        const Vec3i pe = map_->toIndex(whole.sample(t_exit).p);
+        on_edge = map_->state(pe) != CellState::kUnknown && !map_->isFree(pe, true);
+      }
+      if (on_edge) {
+        failure = Status::kStartInCollision;
+        why = "whole route: the plan start is on the margin's edge (the route enters a known obstacle's margin at once)";
+      } else if (t_exit < 0.0) {
         // Safe to its end (which is at rest at G'): commit it whole.
         Route rest;
         rest.reset(whole.endPosition());
@@ -640,8 +653,10 @@ const LocalPlan& LocalPlanner<Map, Searcher>::replan(double t, const KinoState& 
         plan.replaced = true;
         return finish(Status::kOk, "");
       }
-      failure = Status::kInfeasible;
-      why = "no safe route from any commit point H";
+      if (!on_edge) {
+        failure = Status::kInfeasible;
+        why = "no safe route from any commit point H";
+      }
     }
   }
 

@@ -59,6 +59,16 @@ struct LocalPlannerOptions {
   /// max_h_candidates >= 1.
   double h_step{0.1};
   int max_h_candidates{10};
+  /// A plan start on the main margin's edge: when the whole route leaves known free
+  /// space into a known obstacle's margin (not into unknown space) before `h_step`, so
+  /// that A is the only commit point, and the plan start is slower than this [m/s],
+  /// the replan fails with kStartInCollision instead of holding at A. The search
+  /// samples its primitives half a voxel apart and can clip the corner of an inflated
+  /// voxel that the denser samples of this planner find; from (nearly) rest the next
+  /// replan finds the same route, so holding would repeat forever. The caller's
+  /// recovery for a start in the margin (the Pipeline's rescue planner on the less
+  /// inflated map) moves the vehicle off the edge. 0 turns the rule off; >= 0.
+  double edge_rest_speed{0.5};
   /// The safe route's goal S is the last point of the whole route before it leaves
   /// known free space, backed off along it by this arc length, >= 0.
   double safe_goal_backoff{0.3};
@@ -148,6 +158,7 @@ struct LocalPlannerOptions {
     if (const Check g = guide.validate(); !g) return bad(g.message().c_str());
     if (!pos(h_step)) return bad("h_step must be > 0");
     if (max_h_candidates < 1) return bad("max_h_candidates must be >= 1");
+    if (!nonneg(edge_rest_speed)) return bad("edge_rest_speed must be >= 0");
     if (safe_max_expansions < 1) return bad("safe_max_expansions must be >= 1");
     if (!nonneg(safe_goal_backoff)) return bad("safe_goal_backoff must be >= 0");
     if (!pos(brake_deceleration)) return bad("brake_deceleration must be > 0");
