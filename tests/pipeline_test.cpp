@@ -212,6 +212,63 @@ TEST(Pipeline, WithLatencyThePlanAfterAnEmergencyRouteContinuesItWhereItTakesEff
   EXPECT_GE(continued, 1) << "no plan of the main planner took effect after the emergency route";
 }
 
+/// A depth scan from (0, 0, 1.5): a ring of returns 1.6 m around it, from z = 0.5 to
+/// 2.9 m, with four gaps 1 m wide (at 45, 135, 225 and 315 deg), closed by the main
+/// margin (0.45 m, with the voxels' quantisation) and open at the rescue inflation
+/// (0.35 m); returns 6 m away through the gaps make them and the space beyond known
+/// free.
+std::vector<Vec3> ringWithNarrowGaps() {
+  std::vector<Vec3> pts;
+  const double r = 1.6, half_gap = 0.5;
+  for (double arc = 0.0; arc < 2.0 * kPi * r; arc += 0.05) {
+    const double a = arc / r;
+    bool in_gap = false;
+    for (int g = 0; g < 4; ++g) {
+      const double c = kPi / 4.0 + g * kPi / 2.0;
+      in_gap = in_gap || 2.0 * r * std::abs(std::sin(0.5 * std::remainder(a - c, 2.0 * kPi))) < half_gap;
+    }
+    if (in_gap) continue;
+    for (double z = 0.5; z <= 2.9; z += 0.05) pts.emplace_back(r * std::cos(a), r * std::sin(a), z);
+  }
+  for (int g = 0; g < 4; ++g)
+    for (double d = -16.0; d <= 16.0; d += 2.0)
+      for (double el = -16.0; el <= 16.0; el += 4.0) {
+        const double a = kPi / 4.0 + g * kPi / 2.0 + d * kPi / 180.0, e = el * kPi / 180.0;
+        pts.push_back(Vec3(0, 0, 1.5) + 6.0 * Vec3(std::cos(e) * std::cos(a), std::cos(e) * std::sin(a), std::sin(e)));
+      }
+  return pts;
+}
+
+TEST(Pipeline, AVehicleThatTheMainMarginsEncloseIsRescuedOutOnTheRescueMap) {
+  // Inside the ring no guide finds a way out on the main map (the passage a vehicle
+  // came through can narrow as the map grows: seed 68 [0,2,0] held 35 s so). The plan
+  // fails with kNoPath from the guide; the rescue planner, on the less inflated map,
+  // takes the vehicle out through a gap (flown perfectly here: the state is the route).
+  PipelineOptions o = wu2021Preset();
+  Pipeline<VoxelMap, KinoJss<AltitudeBandMap<VoxelMap>>, NoResidual> p(o, QuadrotorParams{});
+  auto state = QuadrotorModel<double>::hoverState(Vec3(0, 0, 1.5));
+  ASSERT_TRUE(p.reset(state, 0.0));
+  ASSERT_TRUE(p.setGoal(Vec3(0, 15, 1.5)));  // beyond the horizon: G' comes from the guide
+  ASSERT_TRUE(p.addDepthScan(Vec3(0, 0, 1.5), ringWithNarrowGaps()));
+  ASSERT_TRUE(p.setStateMeasurement(state));
+  const PipelineStep& first = p.step(0.0);
+  ASSERT_TRUE(first.replanned);
+  EXPECT_EQ(first.planner.status, Status::kNoPath) << first.planner.message;
+  EXPECT_EQ(p.plan().stats.guide_status, Status::kNoPath) << "enclosed: the guide finds no way out";
+  EXPECT_GE(p.counters().rescues, 1) << "the enclosed vehicle is rescued, not held";
+  double farthest = 0.0;
+  for (int k = 1; k <= 160; ++k) {
+    const double t = 0.05 * k;
+    const RouteSample r = p.route().sample(t - p.routeStart());
+    state.head<3>() = r.p;
+    state.segment<3>(3) = r.v;
+    farthest = std::max(farthest, r.p.head<2>().norm());
+    ASSERT_TRUE(p.setStateMeasurement(state));
+    p.step(t);
+  }
+  EXPECT_GT(farthest, 1.6 + 0.3) << "the vehicle left the ring; rescues " << p.counters().rescues;
+}
+
 TEST(Pipeline, AWorkerThreadWithoutLatencyIsRejected) {
   PipelineOptions o = kinojgmPreset();
   o.replan_thread = true;

@@ -336,8 +336,14 @@ void Pipeline<Map, Searcher, Residual>::cyclePlan() {
 
 template <class Map, class Searcher, class Residual>
 bool Pipeline<Map, Searcher, Residual>::needsEmergency(const LocalPlan& plan) const {
-  return (!plan.ok() && plan.status == Status::kStartInCollision) || plan.emergency_brake ||
+  return needsRescue(plan) || plan.emergency_brake ||
          (!plan.ok() && planner_.committedIsBrake());
+}
+
+template <class Map, class Searcher, class Residual>
+bool Pipeline<Map, Searcher, Residual>::needsRescue(const LocalPlan& plan) {
+  return !plan.ok() && (plan.status == Status::kStartInCollision ||
+                        (plan.status == Status::kNoPath && plan.stats.guide_status == Status::kNoPath));
 }
 
 template <class Map, class Searcher, class Residual>
@@ -355,8 +361,9 @@ void Pipeline<Map, Searcher, Residual>::chooseRoute(double t, const KinoState& s
   bool adopted = false;
   const LocalPlan& plan = c.plan;
   const Vec3& p = s.p;
-  if (!plan.ok() && plan.status == Status::kStartInCollision) {
-    // Inside the main margin: plan out on the rescue map, from the measured state.
+  if (needsRescue(plan)) {
+    // Inside the main margin, or enclosed by it: plan out on the rescue map, from the
+    // measured state.
     syncRescueMap();
     rescue_planner_.reset();
     const LocalPlan& rescue = rescue_planner_.replan(t, s, c.goal, c.e_plan);

@@ -63,8 +63,11 @@
 ///   state and e_f = 0 and reports the estimator stage's error.
 /// - planner: a failed replan keeps the committed route (it ends at rest in known free
 ///   space); a blocked committed route is replaced by a safe route from the plan start;
-///   when the vehicle is inside the main margin (kStartInCollision) the same planner on
-///   the rescue map (rescue_inflation) plans from the measured state, and only when
+///   when the vehicle is inside the main margin (kStartInCollision), or the main
+///   margins enclose it (the guide finds no path to any target: a passage it came
+///   through narrowed as the map grew; seed 68 [0,2,0] held 35 s in such a pocket), the
+///   same planner on the rescue map (rescue_inflation) plans from the measured state,
+///   and only when
 ///   neither finds a route, by an escape to the nearest free voxel in the band
 ///   (local/escape.hpp: never closer to an obstacle than now), else the planner's
 ///   emergency brake; both are counted.
@@ -215,9 +218,14 @@ class Pipeline {
   /// Applies the cycle's decisions at time t (state s): with latency > 0 this is also
   /// where an emergency route (rescue or escape) is planned, from s.
   void adoptCycle(double t, const KinoState& s);
-  /// True when `plan` calls for a rescue (kStartInCollision) or an escape (the
-  /// planner's emergency brake, or a failed replan on a braking route).
+  /// True when `plan` calls for a rescue (needsRescue) or an escape (the planner's
+  /// emergency brake, or a failed replan on a braking route).
   bool needsEmergency(const LocalPlan& plan) const;
+  /// True when `plan` failed because the main map has no way out of where the vehicle
+  /// is: its start is inside the main margin (kStartInCollision, also on the margin's
+  /// edge, LocalPlannerOptions::edge_rest_speed), or the guide found no path to any
+  /// target (kNoPath with guide_status kNoPath: the main margins enclose the vehicle).
+  static bool needsRescue(const LocalPlan& plan);
   /// The route a plan leads to (a rescue, an escape or the plan's committed route),
   /// decided at time t from state s with disturbance e_f, into *cycle.
   struct Cycle;
