@@ -67,8 +67,7 @@
 ///   margins enclose it (the guide finds no path to any target: a passage it came
 ///   through narrowed as the map grew; seed 68 [0,2,0] held 35 s in such a pocket), the
 ///   same planner on the rescue map (rescue_inflation) plans from the measured state,
-///   and only when
-///   neither finds a route, by an escape to the nearest free voxel in the band
+///   and only when neither finds a route, by an escape to the nearest free voxel in the band
 ///   (local/escape.hpp: never closer to an obstacle than now), else the planner's
 ///   emergency brake; both are counted.
 /// - corridor: a decomposition that fails leaves the MPC unconstrained for that route
