@@ -437,6 +437,45 @@ TEST(KinoJss, EveryForestRouteIsCollisionFreeAndWithinTheLimits) {
   EXPECT_GE(solved, 3);
 }
 
+// The closed loop's Kino-JSS (PipelineOptions::search) runs with lambda_heu = 1, the
+// default 5 being Fast-Planner's weight for search speed: the weighted heuristic trades
+// route cost for expansions, and the flights pay for it in time. Over the forest
+// queries, from rest and from a moving start, the unweighted search must give routes
+// that are cheaper in the search's own cost (integral of |a|^2 plus w_time T) and
+// shorter in time, and every route must stay valid.
+TEST(KinoJss, AnUnweightedHeuristicGivesCheaperAndQuickerForestRoutes) {
+  double cost[2] = {0.0, 0.0}, duration[2] = {0.0, 0.0};
+  std::size_t expanded[2] = {0, 0};
+  int queries = 0;
+  for (const ForestCase& c : forests()) {
+    if (!c.solvable) continue;
+    for (const double speed : {0.0, 2.0}) {
+      KinoState s = atRest(c.start);
+      s.v = speed * (c.goal - c.start).normalized();
+      const double lambdas[2] = {1.0, 5.0};
+      SearchResult r[2];
+      for (int k = 0; k < 2; ++k) {
+        SearchParams sp;
+        sp.time_budget = 0.0;  // bounded by work (max_nodes), never by the clock
+        sp.kino_jss.lambda_heu = lambdas[k];
+        KinoJss<TestMap> js(*c.map, sp);
+        r[k] = js.search(s, c.goal);
+        ASSERT_EQ(r[k].status, Status::kOk) << "lambda " << lambdas[k] << ": " << r[k].message;
+        EXPECT_TRUE(routeIsValid(r[k].route, *c.world, c.start, c.goal, Vec3::Zero(), sp, speed));
+        cost[k] += r[k].route.controlCost() + sp.kino_jss.w_time * r[k].route.duration();
+        duration[k] += r[k].route.duration();
+        expanded[k] += r[k].stats.expanded;
+      }
+      ++queries;
+    }
+  }
+  ASSERT_GE(queries, 6);
+  EXPECT_LT(cost[0], 0.95 * cost[1]) << "expansions " << expanded[0] << " vs " << expanded[1];
+  EXPECT_LT(duration[0], 0.95 * duration[1]) << "expansions " << expanded[0] << " vs " << expanded[1];
+  std::cout << "[ lambda 1 vs 5 ] " << queries << " queries: cost " << cost[0] << " vs " << cost[1] << ", duration "
+            << duration[0] << " vs " << duration[1] << " s, expansions " << expanded[0] << " vs " << expanded[1] << "\n";
+}
+
 TEST(KinoRs, EveryForestRouteIsCollisionFreeAndWithinTheLimits) {
   int solved = 0;
   for (const ForestCase& c : forests()) {

@@ -55,7 +55,7 @@ search:
   kino_jss:
     tau: 0.5
     w_time: 10.0
-    lambda_heu: 5.0
+    lambda_heu: 1.0
     tie_breaker: 1.0001
     cruise_speed_fraction: 1.0
     pyramid_half_angle: 0.6

@@ -92,6 +92,10 @@ struct PipelineOptions {
     p.time_budget = 0.0;  // bounded by work: the same flight under any load
     p.max_nodes = 20000;
     p.a_max = 4.25;  // the paper's 2 m/s^2 of manoeuvre on top of cancelling a 2.24 m/s^2 wind
+    // Kino-JSS's heuristic unweighted (KinoJssParams' default 5 is Fast-Planner's, for
+    // search speed): routes nearer the least cost, so faster flights and fewer
+    // time-outs in the closed loop (docs/BENCHMARKS.md, "The heuristic weight").
+    p.kino_jss.lambda_heu = 1.0;
     return p;
   }()};
   LocalPlannerOptions local{};
