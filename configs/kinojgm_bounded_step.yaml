@@ -10,7 +10,9 @@
 # the preset's rescues, escapes and brakes; each emergency route is planned from the
 # state measured when its cycle takes effect, in that step, and the plan after it
 # starts on it one latency ahead. On the demo flight (seed 1) the step CPU p99 is
-# 5.5-5.6 ms (the preset's 5.9 ms).
+# 5.5-5.6 ms (the preset's 5.9 ms). Those figures predate the preset's unweighted
+# Kino-JSS heuristic ("The heuristic weight"); since then seeds 1..20 in both winds
+# succeed 40 of 40 with this file (38 before).
 preset: kinojgm
 local:
   latency: 0.2
