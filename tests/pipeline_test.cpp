@@ -257,7 +257,7 @@ TEST(Pipeline, AVehicleThatTheMainMarginsEncloseIsRescuedOutOnTheRescueMap) {
   EXPECT_EQ(p.plan().stats.guide_status, Status::kNoPath) << "enclosed: the guide finds no way out";
   EXPECT_GE(p.counters().rescues, 1) << "the enclosed vehicle is rescued, not held";
   // It creeps out through a gap (each rescue route starts inside the main margin, so
-  // the next main replan fails again): about 8 s, so 16 s are given.
+  // the next main replan fails again): 9.2 s here, so 16 s are given.
   double farthest = 0.0;
   for (int k = 1; k <= 320; ++k) {
     const double t = 0.05 * k;
