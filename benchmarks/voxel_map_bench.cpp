@@ -272,6 +272,52 @@ void BM_RecenterSensed(benchmark::State& state) {
   }
 }
 
+/// The Pipeline's map stage as in flight: each scan of a SensedCrossing (80 x 60,
+/// 0.45 m inflation as the Pipeline's main map) recentres the map on the sensor and is
+/// inserted; both are timed. Between scans (not timed) the scan is rendered and, with
+/// evict_mb > 0, a buffer of that many MiB is written, as the control step's other work
+/// (MPC, GP, planner, simulator) evicts the map's arrays from the caches in flight.
+void BM_MapStageFlight(benchmark::State& state) {
+  VoxelMapParams mp = mapParams();
+  mp.inflation = 0.45;
+  VoxelMap map(mp);
+  SensedCrossing crossing;
+  std::vector<std::uint64_t> evict(static_cast<std::size_t>(state.range(0)) << 17);  // 8-byte words
+  std::uint64_t tick = 0;
+  double voxels = 0.0, flipped = 0.0, scans = 0.0;
+  for (auto _ : state) {
+    state.PauseTiming();
+    const bool seen = crossing.world.distance(crossing.p) > 0.3 &&
+                      crossing.sensor.scan(crossing.world, crossing.p,
+                                           Quat(Eigen::AngleAxisd(0.6, Vec3::UnitZ())), &crossing.scan);
+    ++tick;
+    for (std::uint64_t& w : evict) w += tick;
+    benchmark::ClobberMemory();
+    state.ResumeTiming();
+    auto c = map.recenter(crossing.p);
+    benchmark::DoNotOptimize(c);
+    if (seen) {
+      auto r = map.insertPointCloud(crossing.scan.origin_W, crossing.scan.points_W);
+      benchmark::DoNotOptimize(r);
+      if (r) {
+        voxels += static_cast<double>(r->hit_voxels + r->miss_voxels);
+        flipped += static_cast<double>(r->flipped);
+        scans += 1.0;
+      }
+    }
+    state.PauseTiming();
+    crossing.p += crossing.step;
+    if (++crossing.k == 250) {
+      crossing.k = 0;
+      crossing.p = crossing.start;
+      map.clear();
+    }
+    state.ResumeTiming();
+  }
+  state.counters["voxels_per_scan"] = scans > 0 ? voxels / scans : 0.0;
+  state.counters["flipped_per_scan"] = scans > 0 ? flipped / scans : 0.0;
+}
+
 std::vector<Vec3> randomPoints(const Aabb& box, int n, std::uint64_t seed) {
   Rng rng(seed);
   std::vector<Vec3> pts(static_cast<std::size_t>(n));
@@ -410,6 +456,11 @@ int main(int argc, char** argv) {
   benchmark::RegisterBenchmark("BM_Recenter/1m_diagonal", BM_Recenter, Vec3(0.71, 0.71, 0.0))
       ->Unit(benchmark::kMicrosecond);
   benchmark::RegisterBenchmark("BM_Recenter/sensed_per_scan", BM_RecenterSensed)->Unit(benchmark::kMicrosecond);
+  benchmark::RegisterBenchmark("BM_MapStageFlight", BM_MapStageFlight)
+      ->ArgName("evict_mb")
+      ->Arg(0)
+      ->Arg(16)
+      ->Unit(benchmark::kMicrosecond);
   benchmark::RegisterBenchmark("BM_CopyOccupancy/rescue_map", BM_CopyOccupancy)->Unit(benchmark::kMillisecond);
   benchmark::RegisterBenchmark("BM_CopyOccupancy/resync_sensed", BM_CopyOccupancyResync)->Unit(benchmark::kMillisecond);
   benchmark::RegisterBenchmark("BM_QueryIsFree/random", BM_QueryIsFreeRandom);

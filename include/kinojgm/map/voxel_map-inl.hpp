@@ -228,17 +228,9 @@ Result<InsertStats> BasicVoxelMap<O>::insertPointCloud(const Vec3& origin_W, con
   // as a hit carries mark 2 and is skipped in the miss pass (its mark is 0 by then).
   flip_lo_ = Vec3i::Constant(std::numeric_limits<int>::max());
   flip_hi_ = Vec3i::Constant(std::numeric_limits<int>::min());
-  for (const std::uint32_t lin : hit_list_) {
-    mark_[lin] = 0;
-    updateLocal(lin, true, &st);
-  }
+  applyQueued(hit_list_, true, &st);
   st.hit_voxels = hit_list_.size();
-  for (const std::uint32_t lin : miss_list_) {
-    if (mark_[lin] != 1) continue;
-    mark_[lin] = 0;
-    updateLocal(lin, false, &st);
-    ++st.miss_voxels;
-  }
+  applyQueued(miss_list_, false, &st);
   hit_list_.clear();
   miss_list_.clear();
   if (st.flipped > 0 && !dist_.empty()) {
@@ -512,9 +504,9 @@ bool BasicVoxelMap<O>::setupRay(const RayContext& ctx, const Vec3& p, RayLane* l
 }
 
 template <class O>
-void BasicVoxelMap<O>::updateLocal(std::uint32_t lin, bool hit, InsertStats* st) {
-  // lin = (z * ny + y) * nx + x; the quotients come from a double reciprocal and a
-  // one-step correction (exact for lin < 2^31), cheaper than two integer divisions.
+std::size_t BasicVoxelMap<O>::slotOfLocal(std::uint32_t lin) const {
+  // The quotients come from a double reciprocal and a one-step correction (exact for
+  // lin < 2^31), cheaper than two integer divisions.
   const std::int64_t nxy = static_cast<std::int64_t>(nx_) * ny_;
   std::int64_t z = static_cast<std::int64_t>(static_cast<double>(lin) * inv_nxy_);
   std::int64_t r = static_cast<std::int64_t>(lin) - z * nxy;
@@ -534,7 +526,40 @@ void BasicVoxelMap<O>::updateLocal(std::uint32_t lin, bool hit, InsertStats* st)
     ++y;
     x -= nx_;
   }
-  updateCell(slot(static_cast<int>(x), static_cast<int>(y), static_cast<int>(z)), hit, st);
+  return slot(static_cast<int>(x), static_cast<int>(y), static_cast<int>(z));
+}
+
+// Every queued voxel once, in list order. A voxel queued as a miss and later as a hit
+// carries mark 2 and is skipped in the miss pass (its mark is 0 by then). The queued
+// cells are random accesses into the window's arrays, which in flight are cold (the
+// control step's other work evicts them between scans): the slots are computed
+// kAhead entries ahead and their cache lines prefetched, so that the loads overlap.
+// The updates themselves run in the same order as without it (the same map bit for bit).
+template <class O>
+void BasicVoxelMap<O>::applyQueued(const std::vector<std::uint32_t>& list, bool hit, InsertStats* st) {
+  constexpr std::size_t kAhead = 16;  // a power of two
+  const std::size_t n = list.size();
+  const std::uint32_t* q = list.data();
+  std::size_t ring[kAhead];
+  const auto fetch = [&](std::size_t k) {
+    const std::size_t s = slotOfLocal(q[k]);
+    ring[k & (kAhead - 1)] = s;
+#if defined(__GNUC__) || defined(__clang__)
+    __builtin_prefetch(value_.data() + s, 1);
+    __builtin_prefetch(info_.data() + s, 1);
+    __builtin_prefetch(mark_.data() + q[k], 1);
+#endif
+  };
+  for (std::size_t k = 0; k < std::min(n, kAhead); ++k) fetch(k);
+  for (std::size_t k = 0; k < n; ++k) {
+    const std::size_t s = ring[k & (kAhead - 1)];
+    if (k + kAhead < n) fetch(k + kAhead);  // overwrites ring[k & (kAhead - 1)], read above
+    const std::uint32_t lin = q[k];
+    if (!hit && mark_[lin] != 1) continue;
+    mark_[lin] = 0;
+    updateCell(s, hit, st);
+    if (!hit) ++st->miss_voxels;
+  }
 }
 
 template <class O>

@@ -458,7 +458,10 @@ class BasicVoxelMap {
       b += w.mark.capacity() + (w.hits.capacity() + w.misses.capacity()) * sizeof(std::uint32_t);
     return b;
   }
-  void updateLocal(std::uint32_t lin, bool hit, InsertStats* st);
+  // Slot of the cell at local linear index lin = (z * ny + y) * nx + x.
+  std::size_t slotOfLocal(std::uint32_t lin) const;
+  // The apply pass of insertPointCloud over one queued list (hits, then misses).
+  void applyQueued(const std::vector<std::uint32_t>& list, bool hit, InsertStats* st);
   void updateCell(std::size_t i, bool hit, InsertStats* st);
   void addStencil(std::size_t i, int delta);
   void addStencilClipped(int lx, int ly, int lz, std::uint32_t inc, const Box3i& clip);
