@@ -96,6 +96,22 @@ struct PartlySeen {
   }
 };
 
+/// A straight route from `p` at velocity `v`, accelerating at `a` (no disturbance) for
+/// `duration` s, then a 0.5 s hold at rest.
+Route brakingRoute(const Vec3& p, const Vec3& v, const Vec3& a, double duration) {
+  Route r;
+  r.reset(p, v);
+  RouteSegment s;
+  s.a0 = a;
+  s.a_cmd0 = a;
+  s.duration = duration;
+  r.append(s);
+  RouteSegment hold;
+  hold.duration = 0.5;
+  r.append(hold);
+  return r;
+}
+
 TEST(LocalPlanner, ACommittedRouteMayNotComeToRestNextToUnknownSpaceHoweverNearTheVehicle) {
   // Table II seed 33's brake, reduced: at 1 m/s the vehicle brakes at 2 m/s^2 to rest
   // 0.25 m ahead, well inside unknown_blind, where the clearance check along the route
@@ -104,16 +120,7 @@ TEST(LocalPlanner, ACommittedRouteMayNotComeToRestNextToUnknownSpaceHoweverNearT
   KnownWorld k;
   LocalPlanner<Band> planner(k.band, searchParams());
   const Vec3 vehicle(0.05, 0.05, 1.55);  // a voxel centre
-  Route brake;
-  brake.reset(vehicle, Vec3(1, 0, 0));
-  RouteSegment s;
-  s.a0 = Vec3(-2, 0, 0);
-  s.a_cmd0 = s.a0;
-  s.duration = 0.5;
-  brake.append(s);
-  RouteSegment hold;
-  hold.duration = 0.5;
-  brake.append(hold);
+  const Route brake = brakingRoute(vehicle, Vec3(1, 0, 0), Vec3(-2, 0, 0), 0.5);
   ASSERT_NEAR((brake.endPosition() - Vec3(0.30, 0.05, 1.55)).norm(), 0.0, 1e-9);
   ASSERT_TRUE(planner.checkSafe(brake, vehicle)) << planner.checkSafe(brake, vehicle).message();
 
@@ -131,6 +138,77 @@ TEST(LocalPlanner, ACommittedRouteMayNotComeToRestNextToUnknownSpaceHoweverNearT
   ASSERT_TRUE(k.map.setState(ahead, CellState::kFree));
   ASSERT_TRUE(k.map.setState(k.map.toIndex(Vec3(0.15, 0.25, 1.55)), CellState::kUnknown));
   EXPECT_TRUE(planner.checkSafe(brake, vehicle)) << planner.checkSafe(brake, vehicle).message();
+}
+
+TEST(LocalPlanner, NearTheVehicleOnlyTheCamerasViewIsExemptFromTheUnknownClearance) {
+  // Held-out seed 27 [-1,2,0] with horizon 9.5, reduced: the vehicle turns back faster
+  // than its camera, and a committed route 0.42 m from it passed 0.15 m from a trunk
+  // face the camera had never seen, inside unknown_blind where the ramp checks nothing.
+  // Here a route brakes from 2 m/s along -x to rest 1 m behind the vehicle; an unknown
+  // voxel lies 0.3 m beside it, 0.58 m from the vehicle and from the rest point.
+  KnownWorld k;
+  const Vec3 vehicle(0.05, 0.05, 1.55);  // a voxel centre
+  const Route back = brakingRoute(vehicle, Vec3(-2, 0, 0), Vec3(2, 0, 0), 1.0);
+  ASSERT_NEAR((back.endPosition() - Vec3(-0.95, 0.05, 1.55)).norm(), 0.0, 1e-9);
+  ASSERT_TRUE(k.map.setState(k.map.toIndex(Vec3(-0.45, 0.35, 1.55)), CellState::kUnknown));
+
+  LocalPlannerOptions on;
+  on.unknown_view_half_angle = 0.25 * kPi;  // the 90 deg camera's half view
+  LocalPlanner<Band> planner(k.band, searchParams(), on);
+  EXPECT_TRUE(planner.checkSafe(back, vehicle)) << "no heading known: the ramp everywhere, as before";
+  planner.setCameraHeading(kPi);  // looking where the route goes
+  EXPECT_TRUE(planner.checkSafe(back, vehicle)) << planner.checkSafe(back, vehicle).message();
+  planner.setCameraHeading(0.25);  // looking away from it: out of the view
+  const Check refused = planner.checkSafe(back, vehicle);
+  EXPECT_FALSE(refused);
+  EXPECT_NE(refused.message().find("unknown-space clearance"), std::string::npos) << refused.message();
+  planner.setCameraHeading(kPi - 0.7);  // the route's bearing 0.7 rad off the axis: in the 45 deg half-view
+  EXPECT_TRUE(planner.checkSafe(back, vehicle)) << planner.checkSafe(back, vehicle).message();
+  planner.setCameraHeading(kPi - 0.9);  // 0.9 rad off: out of it
+  EXPECT_FALSE(planner.checkSafe(back, vehicle));
+
+  LocalPlanner<Band> unruled(k.band, searchParams());  // the default: the rule off
+  unruled.setCameraHeading(0.25);
+  EXPECT_TRUE(unruled.checkSafe(back, vehicle)) << "with the rule off the ramped check passes it";
+
+  // A short creep backwards, every sample within the exempt 0.35 m of the vehicle: the
+  // samples are still checked out of the view, only the vehicle's own surroundings are
+  // left out (held-out seed 48 [0,2,0] with a 30 m window crept into a trunk so).
+  ASSERT_TRUE(k.map.setState(k.map.toIndex(Vec3(-0.45, 0.35, 1.55)), CellState::kFree));
+  const Route creep = brakingRoute(vehicle, Vec3(-1, 0, 0), Vec3(2, 0, 0), 0.5);
+  ASSERT_NEAR((creep.endPosition() - Vec3(-0.20, 0.05, 1.55)).norm(), 0.0, 1e-9);
+  ASSERT_TRUE(k.map.setState(k.map.toIndex(Vec3(-0.35, 0.35, 1.55)), CellState::kUnknown));  // 0.50 m from the vehicle
+  planner.setCameraHeading(kPi);
+  EXPECT_TRUE(planner.checkSafe(creep, vehicle)) << planner.checkSafe(creep, vehicle).message();
+  planner.setCameraHeading(0.25);
+  EXPECT_FALSE(planner.checkSafe(creep, vehicle)) << "0.34 m from the rest point, out of the view";
+  ASSERT_TRUE(k.map.setState(k.map.toIndex(Vec3(-0.35, 0.35, 1.55)), CellState::kFree));
+
+  // The vehicle's own surroundings stay exempt out of the view too: an unknown voxel
+  // 0.22 m from the vehicle, the route leaving it backwards.
+  ASSERT_TRUE(k.map.setState(k.map.toIndex(Vec3(0.05, 0.25, 1.55)), CellState::kUnknown));
+  planner.setCameraHeading(0.25);
+  EXPECT_TRUE(planner.checkSafe(back, vehicle)) << planner.checkSafe(back, vehicle).message();
+
+  // The view is judged by the route's bearing from its start, not from the vehicle: a
+  // vehicle held 0.2 m off its route by a wind its controller does not know (the Zhou
+  // baseline) would otherwise see the start of every route behind it. Here the route
+  // runs along +x (the camera's heading) from A, the vehicle 0.2 m to A's +y, and an
+  // unknown voxel 0.3 m on A's other side, 0.5 m from the vehicle.
+  ASSERT_TRUE(k.map.setState(k.map.toIndex(Vec3(0.05, 0.25, 1.55)), CellState::kFree));
+  const Route ahead = brakingRoute(vehicle, Vec3(2, 0, 0), Vec3(-2, 0, 0), 1.0);
+  const Vec3 held_off(0.05, 0.25, 1.55);
+  ASSERT_TRUE(k.map.setState(k.map.toIndex(Vec3(0.05, -0.25, 1.55)), CellState::kUnknown));
+  planner.setCameraHeading(0.0);
+  EXPECT_TRUE(planner.checkSafe(ahead, held_off)) << planner.checkSafe(ahead, held_off).message();
+  planner.setCameraHeading(kPi);  // the camera looking back: the route's start is out of view
+  EXPECT_FALSE(planner.checkSafe(ahead, held_off));
+
+  LocalPlannerOptions bad;
+  bad.unknown_view_half_angle = 0.0;
+  EXPECT_EQ(bad.validate().status(), Status::kInvalidArgument);
+  bad.unknown_view_half_angle = 3.5;
+  EXPECT_EQ(bad.validate().status(), Status::kInvalidArgument);
 }
 
 TEST(LocalPlanner, CommittedRouteStaysInKnownFreeSpaceWhileTheWholeRouteGoesOnIntoUnknownSpace) {

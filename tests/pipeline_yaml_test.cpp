@@ -122,6 +122,7 @@ void eachField(F&& f, O&... o) {
   KF(local.unknown_blind);
   KF(local.unknown_ramp);
   KF(local.unknown_rest_clearance);
+  KF(local.unknown_view_half_angle);
   KF(local.commit_lead);
   KF(local.min_replan_period);
   KF(local.max_replan_period);

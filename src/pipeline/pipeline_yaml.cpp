@@ -237,6 +237,7 @@ void describe(V& v, LocalPlannerOptions& p) {
   v("unknown_blind", p.unknown_blind);
   v("unknown_ramp", p.unknown_ramp);
   v("unknown_rest_clearance", p.unknown_rest_clearance);
+  v("unknown_view_half_angle", p.unknown_view_half_angle);
   v("commit_lead", p.commit_lead);
   v("min_replan_period", p.min_replan_period);
   v("max_replan_period", p.max_replan_period);

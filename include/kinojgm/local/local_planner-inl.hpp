@@ -119,11 +119,28 @@ bool LocalPlanner<Map, Searcher>::replanDue(double t) const {
 template <class Map, class Searcher>
 bool LocalPlanner<Map, Searcher>::isSafePoint(const Vec3& p, const Vec3& vehicle) const {
   if (!map_->isFree(p, false)) return false;
-  return options_.unknown_clearance <= 0.0 || unknownClearAt(p, (p - vehicle).norm());
+  return options_.unknown_clearance <= 0.0 || unknownClearAt(p, vehicle, view_origin_.allFinite() ? view_origin_ : vehicle);
 }
 
 template <class Map, class Searcher>
-bool LocalPlanner<Map, Searcher>::unknownClearAt(const Vec3& p, double from_vehicle) const {
+bool LocalPlanner<Map, Searcher>::unknownClearAt(const Vec3& p, const Vec3& vehicle, const Vec3& origin) const {
+  const double from_vehicle = (p - vehicle).norm();
+  const double exempt = options_.unknown_clearance + 0.5 * map_->resolution();
+  // The bearing is the route's, from its start: a vehicle held off its route (a wind
+  // the controller does not know) would otherwise see the start of every route "behind"
+  // it.
+  const Vec3 d = p - origin;
+  if (std::isfinite(heading_) && options_.unknown_view_half_angle < kPi &&
+      from_vehicle < options_.unknown_blind + options_.unknown_ramp &&
+      d.head<2>().norm() > 0.5 * map_->resolution() &&
+      std::abs(std::remainder(std::atan2(d.y(), d.x()) - heading_, 2.0 * kPi)) > options_.unknown_view_half_angle) {
+    // Out of the camera's view: the full radius, however near the vehicle, but for the
+    // vehicle's own surroundings (centre distances, as for the rest point in
+    // checkSafe()). Exempting whole samples near the vehicle instead would let it creep
+    // on, exempt step by exempt step, into a face it never saw (seed 48 [0,2,0] with a
+    // 30 m window: 0.1-0.6 m/s backwards, down to 0.227 m of a trunk).
+    return unknown_.isClearAround(*map_, p, options_.unknown_clearance + 0.5 * map_->resolution(), vehicle, exempt);
+  }
   // Within a replan the map does not change: the memo answers the many checks of the
   // same voxels (every commit point H re-checks the same stretch of the whole route).
   return memo_on_ ? unknown_.isClearAt(*map_, p, from_vehicle, &unknown_memo_)
@@ -147,7 +164,7 @@ Check LocalPlanner<Map, Searcher>::checkSafe(const Route& route, const Vec3& veh
     const double s = std::min(u, route.duration());
     const Vec3 p = route.sample(s).p;
     if (!map_->isFree(p, false)) return fail("leaves known free space", s);
-    if (options_.unknown_clearance > 0.0 && !unknownClearAt(p, (p - vehicle).norm()))
+    if (options_.unknown_clearance > 0.0 && !unknownClearAt(p, vehicle, route.startPosition()))
       return fail("comes within the unknown-space clearance", s);
     if (s >= route.duration()) break;
   }
@@ -499,6 +516,11 @@ const LocalPlan& LocalPlanner<Map, Searcher>::replan(double t, const KinoState& 
     prefix.reset(state.p, state.v);
   const Vec3& vehicle = state.p;
   const double t_a = t + (on_route ? options_.latency : 0.0);
+  struct OriginScope {
+    Vec3* origin;
+    ~OriginScope() { *origin = Vec3::Constant(std::numeric_limits<double>::quiet_NaN()); }
+  } origin_scope{&view_origin_};
+  view_origin_ = a.p;  // the bearings of isSafePoint()
 
   Status failure = Status::kOk;
   std::string why;

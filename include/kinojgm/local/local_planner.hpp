@@ -29,7 +29,8 @@
 /// 3. **Commit point H and safe route.** The whole route is sampled every
 ///    sample_spacing metres; t_exit is its first sample that is not *safe*: known
 ///    free in the map's inflated layer and, with unknown_clearance > 0, no unknown
-///    voxel within that clearance (UnknownClearance, ramped near the vehicle). When
+///    voxel within that clearance (UnknownClearance, ramped near the vehicle within
+///    the camera's view, see unknown_view_half_angle and setCameraHeading()). When
 ///    the whole route is safe to its end (it ends at rest at G'), it is committed
 ///    whole. Otherwise H runs over t_exit - k h_step, k = 1..max_h_candidates (late to
 ///    early, >= 0), then A itself; for each H the safe route is, first, a straight brake
@@ -56,7 +57,8 @@
 /// **Contract** (checkSafe(), asserted at every replan of the closed-loop tests): the
 /// committed route ends at rest; every sample of it, at most sample_spacing apart, is
 /// free in the map's inflated layer with unknown space occupied, and keeps the
-/// unknown clearance (ramped from the vehicle's position at commit time); its rest
+/// unknown clearance (ramped from the vehicle's position at commit time, in the
+/// camera's view only when a heading was given); its rest
 /// point has no unknown voxel centre within unknown_rest_clearance (no ramp; the
 /// voxels within unknown_clearance of the vehicle's position exempt); its speed
 /// stays within v_max and its commanded acceleration within a_max (up to 1e-6
@@ -146,6 +148,10 @@ class LocalPlanner {
   /// `vehicle` when it was committed: kOk, or kInfeasible naming the first violation
   /// and its route time.
   Check checkSafe(const Route& route, const Vec3& vehicle) const;
+  /// The camera's heading (yaw [rad] of its optical axis in the world frame) for the
+  /// checks that follow, until the next call: unknown_view_half_angle's rule. A
+  /// non-finite yaw (the default) means none is known: the ramp holds in every direction.
+  void setCameraHeading(double yaw) { heading_ = yaw; }
   /// Forgets the committed route and G' (e.g. after the caller flew an escape route).
   void reset();
   /// reset(), then takes `route` (route time 0 at time t0) as the committed route: for
@@ -163,7 +169,9 @@ class LocalPlanner {
 
  private:
   bool isSafePoint(const Vec3& p, const Vec3& vehicle) const;
-  bool unknownClearAt(const Vec3& p, double from_vehicle) const;
+  /// The unknown clearance of p, ramped by its distance from `vehicle` within the
+  /// camera's view, the view judged by p's bearing from `origin` (the route's start).
+  bool unknownClearAt(const Vec3& p, const Vec3& vehicle, const Vec3& origin) const;
   bool chooseLocalGoal(const Vec3& a, const Vec3& goal, LocalPlan* plan);
   /// Undoes an unused prepare(): the G' state goes back to what it was before it.
   void discardPrepared();
@@ -190,6 +198,9 @@ class LocalPlanner {
   /// called by a user after the map changed) the checks go to the map.
   mutable UnknownClearance::Memo unknown_memo_{12};
   mutable bool memo_on_{false};
+  double heading_{std::numeric_limits<double>::quiet_NaN()};  ///< setCameraHeading()
+  /// The plan start A during replan() (the bearings of isSafePoint()), NaN outside it.
+  Vec3 view_origin_{Vec3::Constant(std::numeric_limits<double>::quiet_NaN())};
   GridPath guide_path_;
   SearchResult result_;
   LocalPlan plan_;

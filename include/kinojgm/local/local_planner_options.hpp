@@ -115,6 +115,22 @@ struct LocalPlannerOptions {
   /// unknown_clearance of the vehicle's own position are exempt: the vehicle is there,
   /// and near-lens voxels beside it are seldom observed. >= 0; 0 turns it off.
   double unknown_rest_clearance{0.25};
+  /// The blind zone and the ramp of unknown_clearance hold only in the camera's view:
+  /// for a point whose horizontal bearing from the vehicle is more than this angle
+  /// [rad] from the camera's heading (LocalPlanner::setCameraHeading()), the full
+  /// unknown_clearance applies however near the vehicle it is, the voxels within
+  /// unknown_clearance of the vehicle itself exempt (as for the rest point). The ramp
+  /// rests on "the space was in front of the camera on the way"; a vehicle turning
+  /// faster than its camera flies where it has not looked (held-out seed 27 [-1,2,0]
+  /// with horizon 9.5: a committed route 0.42 m from the vehicle, 100 deg off the
+  /// camera's heading, passed 0.15 m from a trunk face never observed). Set it to half
+  /// the camera's horizontal field of view (pi / 4 for the demo's 90 deg camera) to
+  /// turn the rule on; (0, pi], pi (the default) turns it off. Off by default until
+  /// the closed-loop evidence is clear: on, it removed those collisions, but the flights
+  /// it changed met two others (an emergency brake on a route that a late-seen trunk
+  /// blocked), docs/BENCHMARKS.md, "The unknown clearance near the vehicle only in the
+  /// camera's view".
+  double unknown_view_half_angle{kPi};
 
   // ---- timing ----
   /// When a replan is due (LocalPlanner::replanDue()): at once when there is no
@@ -166,6 +182,8 @@ struct LocalPlannerOptions {
     if (!pos(sample_spacing)) return bad("sample_spacing must be > 0");
     if (!nonneg(unknown_clearance) || !nonneg(unknown_blind) || !pos(unknown_ramp) || !nonneg(unknown_rest_clearance))
       return bad("unknown_clearance, unknown_blind and unknown_rest_clearance must be >= 0, unknown_ramp > 0");
+    if (!(unknown_view_half_angle > 0.0 && unknown_view_half_angle <= kPi))
+      return bad("unknown_view_half_angle must be in (0, pi]");
     if (!nonneg(latency)) return bad("latency must be >= 0");
     if (!pos(commit_lead) || !pos(min_replan_period) || !pos(max_replan_period) ||
         min_replan_period > max_replan_period)

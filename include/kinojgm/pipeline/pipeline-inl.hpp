@@ -215,9 +215,16 @@ void Pipeline<Map, Searcher, Residual>::reference(double t) {
 }
 
 template <class Map, class Searcher, class Residual>
+double Pipeline<Map, Searcher, Residual>::measuredHeading() const {
+  const Mat3 R = Quat(state_(6), state_(7), state_(8), state_(9)).normalized().toRotationMatrix();
+  return std::atan2(R(1, 0), R(0, 0));
+}
+
+template <class Map, class Searcher, class Residual>
 void Pipeline<Map, Searcher, Residual>::startCycle(double t, const KinoState& s, const Vec3& e_plan) {
   Cycle& c = cycle_;
   c.active = true;
+  c.heading = measuredHeading();
   c.t = t;
   c.t_adopt = t + options_.local.latency;
   c.s = s;
@@ -290,6 +297,7 @@ void Pipeline<Map, Searcher, Residual>::cycleGoal() {
   c.prepare_time_s = 0.0;
   if (!c.plan_due) return;
   Stopwatch sw;
+  planner_.setCameraHeading(c.heading);
   planner_.prepare(c.t, c.s, c.goal);  // G', for the replan in cyclePlan
   c.prepare_time_s = sw.seconds();
 }
@@ -303,6 +311,7 @@ void Pipeline<Map, Searcher, Residual>::cyclePlan() {
   const double t = c.t;
   const KinoState& s = c.s;
   const Vec3& p = s.p;
+  planner_.setCameraHeading(c.heading);
   const LocalPlan& plan = planner_.replan(t, s, c.goal, c.e_plan);
   c.replanned = true;
   ++c.counters.replans;
@@ -366,6 +375,7 @@ void Pipeline<Map, Searcher, Residual>::chooseRoute(double t, const KinoState& s
     // measured state.
     syncRescueMap();
     rescue_planner_.reset();
+    rescue_planner_.setCameraHeading(c.heading);
     const LocalPlan& rescue = rescue_planner_.replan(t, s, c.goal, c.e_plan);
     if (rescue.ok()) {
       useRoute(rescue.committed, rescue.t_start, true);
@@ -417,6 +427,7 @@ void Pipeline<Map, Searcher, Residual>::adoptCycle(double t, const KinoState& s)
   if (c.emergency && options_.local.latency > 0.0) {
     // The rescue or escape this cycle's plan calls for, from the state measured now.
     Stopwatch sw;
+    c.heading = measuredHeading();
     chooseRoute(t, s, e_f_, &c);
     c.planner.time_s += sw.seconds();
   }

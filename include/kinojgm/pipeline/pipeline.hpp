@@ -204,6 +204,8 @@ class Pipeline {
   /// Brings rescue_map_ up to date from main_map_ (VoxelMap::copyOccupancyFrom) if a
   /// scan went in since; the cycle's part, called before the rescue map is read.
   void syncRescueMap();
+  /// Yaw of the measured attitude's x axis (the camera's optical axis) [rad].
+  double measuredHeading() const;
   void startCycle(double t, const KinoState& s, const Vec3& e_plan);
   void runCycle();  // the worker's part: maps, planners, decomposer, nothing of the control side
   /// The cycle's phases: the queued scans into the maps (`count` of them, the next
@@ -250,6 +252,7 @@ class Pipeline {
     Vec3 goal{Vec3::Zero()};
     bool have_goal{false};
     Vec3 e_plan{Vec3::Zero()}, e_f{Vec3::Zero()};
+    double heading{0.0};  ///< The camera's yaw (the measured attitude's) for the planners.
     std::vector<QueuedScan> scans;
     // What it decided.
     bool replanned{false}, escaped{false}, new_route{false}, new_look{false};
