@@ -3,9 +3,11 @@
 // commit point, the stability of G', the fallbacks and bad input.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <limits>
+#include <vector>
 
 #include "kinojgm/local/altitude_band.hpp"
 #include "kinojgm/local/local_planner.hpp"
@@ -209,6 +211,107 @@ TEST(LocalPlanner, NearTheVehicleOnlyTheCamerasViewIsExemptFromTheUnknownClearan
   EXPECT_EQ(bad.validate().status(), Status::kInvalidArgument);
   bad.unknown_view_half_angle = 3.5;
   EXPECT_EQ(bad.validate().status(), Status::kInvalidArgument);
+}
+
+/// A searcher that never finds a route: only the planner's own fallbacks (its brakes)
+/// remain when a committed route is blocked.
+template <class Map>
+struct NoRouteSearcher {
+  NoRouteSearcher(const Map&, const SearchParams&) {}
+  Status search(const KinoState&, const KinoState&, const Vec3&, SearchResult* out) {
+    out->status = Status::kNoPath;
+    out->message = "NoRouteSearcher";
+    out->route.reset(Vec3::Zero());
+    return out->status;
+  }
+};
+
+/// Largest distance from a sample of `r` (every 1 cm) to the path of `path` (sampled
+/// every 1 ms).
+double distanceFromPath(const Route& r, const Route& path) {
+  std::vector<Vec3> pts;
+  for (double t = 0.0; t <= path.duration() + 1e-9; t += 0.001) pts.push_back(path.sample(t).p);
+  double worst = 0.0;
+  for (double t = 0.0; t <= r.duration() + 1e-9; t += 0.01) {
+    double d = std::numeric_limits<double>::infinity();
+    for (const Vec3& q : pts) d = std::min(d, (r.sample(t).p - q).norm());
+    worst = std::max(worst, d);
+  }
+  return worst;
+}
+
+TEST(LocalPlanner, ABlockedCurvedRouteIsBrakedAlongItsPathNotAlongItsTangent) {
+  // Wu-preset seed 6 [0,2,0] (with the camera-view rule), reduced: the vehicle curves
+  // left round a trunk at 2-2.5 m/s when a trunk seen late blocks its route further
+  // on, and no search finds a way. The straight brake along the velocity runs into the
+  // trunk it was curving round; braking along the route's own path stops clear of it.
+  ObstacleWorld world(Aabb{Vec3(-30, -30, -1), Vec3(30, 30, 5)});
+  ASSERT_TRUE(world.addBox(Box{Vec3(1.15, -0.3, -1), Vec3(1.6, 0.0, 5)}));  // on the tangent
+  VoxelMap map{mapParams(0.1)};
+  Band band{map, 1.0, 2.4};
+  ASSERT_TRUE(map.recenter(Vec3(0, 0, 1.5)));
+  map.loadWorld(world);
+  // The committed route: left at 3 m/s^2 for 0.5 s, then a brake to rest at 2 m/s^2.
+  Route route;
+  route.reset(Vec3(0, 0, 1.5), Vec3(2.5, 0, 0));
+  RouteSegment turn;
+  turn.a0 = turn.a_cmd0 = Vec3(0, 3, 0);
+  turn.duration = 0.5;
+  route.append(turn);
+  RouteSegment stop;
+  const Vec3 v_turn(2.5, 1.5, 0);
+  stop.a0 = stop.a_cmd0 = -2.0 * v_turn.normalized();
+  stop.duration = 0.5 * v_turn.norm();
+  route.append(stop);
+  RouteSegment hold;
+  hold.duration = 0.5;
+  route.append(hold);
+  ASSERT_LT(route.endVelocity().norm(), 1e-9);
+  ASSERT_GT(routeClearance(world, route), 0.18);
+  const KinoState at{Vec3(0, 0, 1.5), Vec3(2.5, 0, 0)};
+  const Vec3 goal(10, 5, 1.5);
+
+  // A trunk seen late on the route, 2.5 m further on: the route is blocked.
+  const Vec3 late = route.sample(1.6).p;
+  for (double x = -0.15; x < 0.2; x += 0.1)
+    for (double y = -0.15; y < 0.2; y += 0.1)
+      for (double z = -0.45; z < 0.5; z += 0.1)
+        ASSERT_TRUE(map.setState(map.toIndex(late + Vec3(x, y, z)), CellState::kOccupied));
+
+  LocalPlanner<Band, NoRouteSearcher<Band>> planner(band, searchParams());
+  planner.follow(route, 0.0);
+  ASSERT_TRUE(planner.replanDue(0.0)) << "the route is blocked";
+  const LocalPlan& fallback = planner.replan(0.0, at, goal, Vec3::Zero());
+  EXPECT_FALSE(fallback.ok());
+  ASSERT_TRUE(fallback.replaced) << fallback.message;
+  EXPECT_TRUE(fallback.safe_fallback) << fallback.message;
+  EXPECT_FALSE(fallback.emergency_brake) << fallback.message;
+  EXPECT_TRUE(planner.checkSafe(fallback.committed, at.p));
+  EXPECT_LT(distanceFromPath(fallback.committed, route), 0.01) << "it keeps to the route's path";
+  EXPECT_LT(fallback.committed.endVelocity().norm(), 1e-9);
+  EXPECT_GT(routeClearance(world, fallback.committed), 0.18);
+
+  // The same with an unknown voxel beside the brake's rest point: no safe route at
+  // all, so an emergency brake. It keeps to the path too, which touches no occupied
+  // voxel, where the straight brake from the state would hit the first trunk.
+  const Vec3 rest = fallback.committed.endPosition();
+  ASSERT_TRUE(map.setState(map.toIndex(rest + Vec3(-0.1, 0.15, 0)), CellState::kUnknown));
+  LocalPlanner<Band, NoRouteSearcher<Band>> braking(band, searchParams());
+  braking.follow(route, 0.0);
+  const LocalPlan& brake = braking.replan(0.0, at, goal, Vec3::Zero());
+  ASSERT_TRUE(brake.replaced) << brake.message;
+  EXPECT_TRUE(brake.emergency_brake) << brake.message;
+  EXPECT_TRUE(braking.committedIsBrake());
+  EXPECT_LT(distanceFromPath(brake.committed, route), 0.01);
+  EXPECT_LT(brake.committed.endVelocity().norm(), 1e-9);
+  EXPECT_LE(brake.committed.maxCommandedAcceleration(), searchParams().a_max * (1 + 1e-9));
+  EXPECT_LE(brake.committed.maxSpeed(), 2.5 + 1e-9);
+  for (double t = 0.0; t <= brake.committed.duration(); t += 0.01)
+    ASSERT_TRUE(band.isFree(brake.committed.sample(t).p, true)) << "t " << t;
+  EXPECT_GT(routeClearance(world, brake.committed), 0.18);
+  bool straight_hits = false;
+  for (double x = 0.0; x <= 1.56; x += 0.01) straight_hits = straight_hits || !band.isFree(Vec3(x, 0, 1.5), true);
+  EXPECT_TRUE(straight_hits) << "the straight brake (to rest 1.56 m ahead) would touch the first trunk";
 }
 
 TEST(LocalPlanner, CommittedRouteStaysInKnownFreeSpaceWhileTheWholeRouteGoesOnIntoUnknownSpace) {

@@ -250,6 +250,72 @@ Route LocalPlanner<Map, Searcher>::emergencyBrake(const KinoState& state, const 
 }
 
 template <class Map, class Searcher>
+bool LocalPlanner<Map, Searcher>::alongRouteBrake(const Route& route, double s0, const Vec3& e_f, Route* out) const {
+  const double end = route.duration();
+  double sigma = std::min(std::max(s0, 0.0), end);
+  const RouteSample start = route.sample(sigma);
+  out->reset(start.p, start.v);
+  const double a_max = whole_params_.a_max;
+  if (!(e_f.norm() < a_max)) return false;
+  // The path p(sigma(tau)): velocity c'(sigma) lambda, acceleration c''(sigma) lambda^2
+  // + c'(sigma) lambda', lambda = sigma' falling from 1 to 0. Per piece, lambda' is the
+  // brake's (-b / |c'|) or, where that with the path's own curvature would exceed
+  // a_max under e_f, the hardest one within 0.95 a_max (lambda' = 0 always is: the
+  // commanded c'' lambda^2 - e_f lies between the route's own and -e_f).
+  const double a_solve = 0.95 * a_max, a_check = a_max * (1.0 - 1e-9);
+  double lambda = 1.0;
+  Vec3 v_prev = start.v;
+  for (int piece = 0; piece < kAlongBrakeMaxPieces; ++piece) {
+    const RouteSample c = route.sample(sigma);
+    const double speed = c.v.norm();
+    if (speed * lambda <= 1e-9 || sigma >= end) {
+      if (v_prev.norm() > 1e-9) return false;  // (a route at rest before lambda reaches 0 ends here)
+      appendHold(e_f, out);
+      return true;
+    }
+    const Vec3 w = c.a * (lambda * lambda) - e_f;
+    const double wc = w.dot(c.v), cc = speed * speed;
+    const double disc = wc * wc - cc * (w.squaredNorm() - a_solve * a_solve);
+    double rate = -options_.brake_deceleration / speed;
+    if (disc >= 0.0) rate = std::max(rate, std::min(0.0, (-wc - std::sqrt(disc)) / cc));
+    else rate = 0.0;
+    bool placed = false;
+    for (int halving = 0; halving < 8 && !placed; ++halving, rate *= 0.5) {
+      double h = kAlongBrakePiece;
+      double next = lambda + rate * h;
+      if (next <= 0.0) {
+        h = -lambda / rate;
+        next = 0.0;
+      }
+      const double sigma_next = std::min(sigma + 0.5 * h * (lambda + next), end);
+      const Vec3 v = next == 0.0 ? Vec3::Zero() : Vec3(route.sample(sigma_next).v * next);
+      RouteSegment seg;
+      seg.a0 = (v - v_prev) / h;
+      seg.a_cmd0 = seg.a0 - e_f;
+      seg.duration = h;
+      if (!seg.a0.allFinite() || seg.a_cmd0.norm() > a_check) continue;
+      out->append(seg);
+      v_prev = v;
+      lambda = next;
+      sigma = sigma_next;
+      placed = true;
+    }
+    if (!placed) return false;
+  }
+  return false;
+}
+
+template <class Map, class Searcher>
+double LocalPlanner<Map, Searcher>::firstContact(const Route& route) const {
+  const double dt = options_.sample_spacing / std::max(route.maxSpeed(), 0.1);
+  for (double u = 0.0;; u += dt) {
+    const double s = std::min(u, route.duration());
+    if (!map_->isFree(route.sample(s).p, true)) return s;
+    if (s >= route.duration()) return std::numeric_limits<double>::infinity();
+  }
+}
+
+template <class Map, class Searcher>
 bool LocalPlanner<Map, Searcher>::chooseLocalGoal(const Vec3& a, const Vec3& goal, LocalPlan* plan) {
   const double res = map_->resolution();
   const Aabb w = map_->window();
@@ -692,24 +758,30 @@ const LocalPlan& LocalPlanner<Map, Searcher>::replan(double t, const KinoState& 
   // Blocked (or none): a safe route from A, else an emergency brake.
   const RouteSample ra{a.p, a.v, Vec3::Zero(), Vec3::Zero()};
   Route safe;
-  bool found = straightBrake(ra, e_f, vehicle, &safe);
-  if (!found && has_committed_) found = safeRoute(ra, committed_.endPosition(), e_f, vehicle, &safe, &plan);
-  if (!found && have_last_safe) found = safeRoute(ra, last_safe, e_f, vehicle, &safe, &plan);
-  if (found) {
+  // Each candidate is taken only when the prefix and it pass checkSafe() together.
+  auto adopt = [&]() {
     Route c;
     c.reset(prefix.startPosition(), prefix.startVelocity());
     c.append(prefix);
     c.append(safe);
-    found = static_cast<bool>(checkSafe(c, vehicle));
-    if (found) {
-      committed_ = std::move(c);
-      plan.safe = safe;
-      plan.safe_fallback = true;
-    }
-  }
+    if (!checkSafe(c, vehicle)) return false;
+    committed_ = std::move(c);
+    plan.safe = safe;
+    plan.safe_fallback = true;
+    return true;
+  };
+  bool found = straightBrake(ra, e_f, vehicle, &safe) && adopt();
+  if (!found && on_route) found = alongRouteBrake(committed_, t_a - committed_t0_, e_f, &safe) && adopt();
+  if (!found && has_committed_) found = safeRoute(ra, committed_.endPosition(), e_f, vehicle, &safe, &plan) && adopt();
+  if (!found && have_last_safe) found = safeRoute(ra, last_safe, e_f, vehicle, &safe, &plan) && adopt();
   committed_is_brake_ = !found;
   if (!found) {
-    committed_ = emergencyBrake(state, e_f);
+    Route brake = emergencyBrake(state, e_f);
+    Route along;
+    if (on_route && alongRouteBrake(committed_, t - committed_t0_, e_f, &along) &&
+        firstContact(along) >= firstContact(brake))
+      brake = std::move(along);
+    committed_ = std::move(brake);
     plan.emergency_brake = true;
     ++emergency_brakes_;
   }

@@ -48,11 +48,17 @@
 /// When a replan fails (no G', no whole route, no safe route), the previous committed
 /// route is kept while it is still free (it ends at rest in known free space, so
 /// following it is safe). When it is blocked (new occupied voxels on it, see
-/// committedIsFree()), a safe route from A is tried (straight brake, then a search to
-/// the previous route's end S and to the failed whole route's last safe point); only
-/// when that fails too the plan is an **emergency brake** (straight, unchecked: the
-/// caller may escape instead, see local/escape.hpp), reported in
-/// LocalPlan::emergency_brake.
+/// committedIsFree()), a safe route from A is tried: a straight brake, a brake along
+/// the blocked route's own path (which was checked when it was committed; it stops
+/// short of the block whenever the block lies beyond the braking distance), then a
+/// search to the previous route's end S and to the failed whole route's last safe
+/// point. Only when every one fails checkSafe() is the plan an **emergency brake**
+/// (unchecked: the caller may escape instead, see local/escape.hpp), reported in
+/// LocalPlan::emergency_brake. It is the brake along the blocked route from the
+/// reference at t when that touches no occupied voxel before the straight brake from
+/// the measured state does, else the straight brake: a vehicle curving round a trunk
+/// when a late-seen one blocks its route would otherwise brake along its tangent, into
+/// the trunk it was curving round (a Wu-preset flight with the camera-view rule did).
 ///
 /// **Contract** (checkSafe(), asserted at every replan of the closed-loop tests): the
 /// committed route ends at rest; every sample of it, at most sample_spacing apart, is
@@ -185,6 +191,20 @@ class LocalPlanner {
                  LocalPlan* plan);
   void appendHold(const Vec3& e_f, Route* route) const;
   Route emergencyBrake(const KinoState& state, const Vec3& e_f) const;
+  /// A brake that keeps to `route`'s path from its time s0 on: the route re-timed by
+  /// sigma(tau) with lambda = d sigma / d tau falling from 1 to 0, as constant-
+  /// acceleration pieces of at most kAlongBrakePiece seconds whose end velocities are
+  /// the re-timed route's, then a hold. Each piece brakes at brake_deceleration along
+  /// the path, or less where the path's own curvature leaves less within a_max under
+  /// e_f. false when no such brake stops within kAlongBrakeMaxPieces pieces, or when
+  /// |e_f| >= a_max. Not checked against the map.
+  bool alongRouteBrake(const Route& route, double s0, const Vec3& e_f, Route* out) const;
+  /// Route time of the first sample (sample_spacing apart) of `route` that is not free
+  /// in the map with unknown space free, i.e. that touches an occupied voxel's
+  /// inflation; +infinity when none does.
+  double firstContact(const Route& route) const;
+  static constexpr double kAlongBrakePiece = 0.05;
+  static constexpr int kAlongBrakeMaxPieces = 400;
 
   const Map* map_;
   LocalPlannerOptions options_;
