@@ -155,7 +155,7 @@ TEST(LocalPlanner, NearTheVehicleOnlyTheCamerasViewIsExemptFromTheUnknownClearan
   ASSERT_TRUE(k.map.setState(k.map.toIndex(Vec3(-0.45, 0.35, 1.55)), CellState::kUnknown));
 
   LocalPlannerOptions on;
-  on.unknown_view_half_angle = 0.25 * kPi;  // the 90 deg camera's half view
+  EXPECT_DOUBLE_EQ(on.unknown_view_half_angle, 0.25 * kPi) << "the default: the 90 deg camera's half view";
   LocalPlanner<Band> planner(k.band, searchParams(), on);
   EXPECT_TRUE(planner.checkSafe(back, vehicle)) << "no heading known: the ramp everywhere, as before";
   planner.setCameraHeading(kPi);  // looking where the route goes
@@ -169,7 +169,9 @@ TEST(LocalPlanner, NearTheVehicleOnlyTheCamerasViewIsExemptFromTheUnknownClearan
   planner.setCameraHeading(kPi - 0.9);  // 0.9 rad off: out of it
   EXPECT_FALSE(planner.checkSafe(back, vehicle));
 
-  LocalPlanner<Band> unruled(k.band, searchParams());  // the default: the rule off
+  LocalPlannerOptions off;
+  off.unknown_view_half_angle = kPi;  // the rule off
+  LocalPlanner<Band> unruled(k.band, searchParams(), off);
   unruled.setCameraHeading(0.25);
   EXPECT_TRUE(unruled.checkSafe(back, vehicle)) << "with the rule off the ramped check passes it";
 

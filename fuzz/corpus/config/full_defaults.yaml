@@ -101,7 +101,7 @@ local:
   unknown_blind: 0.5
   unknown_ramp: 1.0
   unknown_rest_clearance: 0.25
-  unknown_view_half_angle: 3.141592653589793
+  unknown_view_half_angle: 0.7853981633974483
   commit_lead: 0.75
   min_replan_period: 0.25
   max_replan_period: 1.0

@@ -123,14 +123,13 @@ struct LocalPlannerOptions {
   /// rests on "the space was in front of the camera on the way"; a vehicle turning
   /// faster than its camera flies where it has not looked (held-out seed 27 [-1,2,0]
   /// with horizon 9.5: a committed route 0.42 m from the vehicle, 100 deg off the
-  /// camera's heading, passed 0.15 m from a trunk face never observed). Set it to half
-  /// the camera's horizontal field of view (pi / 4 for the demo's 90 deg camera) to
-  /// turn the rule on; (0, pi], pi (the default) turns it off. Off by default until
-  /// the closed-loop evidence is clear: on, it removed those collisions, but the flights
-  /// it changed met two others (an emergency brake on a route that a late-seen trunk
-  /// blocked), docs/BENCHMARKS.md, "The unknown clearance near the vehicle only in the
-  /// camera's view".
-  double unknown_view_half_angle{kPi};
+  /// camera's heading, passed 0.15 m from a trunk face never observed). Half the
+  /// camera's horizontal field of view: the default pi / 4 is the 90 deg depth camera
+  /// of the simulator and the presets; set your camera's. (0, pi]; pi turns the rule
+  /// off (the ramp in every direction). On by default since the emergency brake keeps
+  /// to the blocked route's path: docs/BENCHMARKS.md, "The unknown clearance near the
+  /// vehicle only in the camera's view" and "The emergency brake along the route".
+  double unknown_view_half_angle{0.25 * kPi};
 
   // ---- timing ----
   /// When a replan is due (LocalPlanner::replanDue()): at once when there is no
