@@ -91,9 +91,9 @@ struct LocalPlannerOptions {
   /// searches take 26 % less time; at latency 0.2 one flight of 100 changes
   /// (docs/BENCHMARKS.md, "Safe-route searches without the guide"). Not used by KinoRs.
   bool safe_guide{false};
-  /// Braking deceleration of the straight safe-route candidate (tried before a
-  /// search), capped so that the commanded acceleration stays within a_max under e_f,
-  /// > 0 [m/s^2].
+  /// Braking deceleration of the straight safe-route candidate and of the brake along a
+  /// blocked route (both tried before a search), capped so that the commanded
+  /// acceleration stays within a_max under e_f, > 0 [m/s^2].
   double brake_deceleration{2.0};
   /// Rest appended at the end of every safe route, so the reference ends at rest with
   /// zero acceleration, > 0 [s].

@@ -388,9 +388,10 @@ void Pipeline<Map, Searcher, Residual>::chooseRoute(double t, const KinoState& s
     }
   }
   if (!adopted && (plan.emergency_brake || (!plan.ok() && planner_.committedIsBrake()))) {
-    // No safe route: rather than the planner's straight brake, move to the nearest
-    // voxel free in the band, never closer to an obstacle than now; inside the margin
-    // (or outside the band) even a best-effort escape beats holding there in wind.
+    // No safe route: rather than the planner's emergency brake (along the blocked route
+    // or straight), move to the nearest voxel free in the band, never closer to an
+    // obstacle than now; inside the margin (or outside the band) even a best-effort
+    // escape beats holding there in wind.
     EscapeResult escape = planEscape(main_band_, s, e_f, options_.escape);
     if (escape.route.empty()) {
       syncRescueMap();
