@@ -396,7 +396,8 @@ class BasicVoxelMap {
     // |v| < 2^52 rejects NaN and anything too far to convert; below that,
     // detail::floorToInt is exactly floor().
     constexpr double kLim = 4503599627370496.0;
-    if (!((std::abs(x) < kLim) & (std::abs(y) < kLim) & (std::abs(z) < kLim))) return false;
+    // (Bitwise on purpose: no branch per coordinate.)
+    if (!(int{std::abs(x) < kLim} & int{std::abs(y) < kLim} & int{std::abs(z) < kLim})) return false;
     const auto lx = static_cast<std::uint64_t>(detail::floorToInt(x) - origin_.x());
     const auto ly = static_cast<std::uint64_t>(detail::floorToInt(y) - origin_.y());
     const auto lz = static_cast<std::uint64_t>(detail::floorToInt(z) - origin_.z());
