@@ -95,13 +95,7 @@ RouteSample LocalPlanner<Map, Searcher>::committedReference(double t) const {
 template <class Map, class Searcher>
 bool LocalPlanner<Map, Searcher>::committedIsFree(double t) const {
   if (!has_committed_) return true;
-  const double t0 = std::max(0.0, t - committed_t0_);
-  const double dt = options_.sample_spacing / std::max(committed_.maxSpeed(), 0.1);
-  for (double u = t0;; u += dt) {
-    const double s = std::min(u, committed_.duration());
-    if (!map_->isFree(committed_.sample(s).p, false)) return false;
-    if (s >= committed_.duration()) return true;
-  }
+  return std::isinf(firstContact(committed_, std::max(0.0, t - committed_t0_), false));
 }
 
 template <class Map, class Searcher>
@@ -306,11 +300,11 @@ bool LocalPlanner<Map, Searcher>::alongRouteBrake(const Route& route, double s0,
 }
 
 template <class Map, class Searcher>
-double LocalPlanner<Map, Searcher>::firstContact(const Route& route) const {
+double LocalPlanner<Map, Searcher>::firstContact(const Route& route, double from, bool unknown_is_free) const {
   const double dt = options_.sample_spacing / std::max(route.maxSpeed(), 0.1);
-  for (double u = 0.0;; u += dt) {
+  for (double u = from;; u += dt) {
     const double s = std::min(u, route.duration());
-    if (!map_->isFree(route.sample(s).p, true)) return s;
+    if (!map_->isFree(route.sample(s).p, unknown_is_free)) return s;
     if (s >= route.duration()) return std::numeric_limits<double>::infinity();
   }
 }
@@ -779,7 +773,7 @@ const LocalPlan& LocalPlanner<Map, Searcher>::replan(double t, const KinoState& 
     Route brake = emergencyBrake(state, e_f);
     Route along;
     if (on_route && alongRouteBrake(committed_, t - committed_t0_, e_f, &along) &&
-        firstContact(along) >= firstContact(brake))
+        firstContact(along, 0.0, true) >= firstContact(brake, 0.0, true))
       brake = std::move(along);
     committed_ = std::move(brake);
     plan.emergency_brake = true;

@@ -199,10 +199,10 @@ class LocalPlanner {
   /// e_f. false when no such brake stops within kAlongBrakeMaxPieces pieces, or when
   /// |e_f| >= a_max. Not checked against the map.
   bool alongRouteBrake(const Route& route, double s0, const Vec3& e_f, Route* out) const;
-  /// Route time of the first sample (sample_spacing apart) of `route` that is not free
-  /// in the map with unknown space free, i.e. that touches an occupied voxel's
-  /// inflation; +infinity when none does.
-  double firstContact(const Route& route) const;
+  /// Route time of the first sample of `route` from route time `from` on (sample_spacing
+  /// apart) that is not free in the map (unknown space free or not, as asked): with
+  /// unknown free, the first touch of an occupied voxel's inflation. +infinity when none.
+  double firstContact(const Route& route, double from, bool unknown_is_free) const;
   static constexpr double kAlongBrakePiece = 0.05;
   static constexpr int kAlongBrakeMaxPieces = 400;
 
