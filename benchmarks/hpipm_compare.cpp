@@ -30,7 +30,8 @@
 // the same effective tolerances (its stat and comp tolerances times that scale).
 //
 // Times: thread CPU time of each solve, median over the repetitions; a ratio per QP,
-// then the median over QPs. Usage: hpipm_compare [--reps N] [--same-numbers]
+// then the median over QPs. Usage: hpipm_compare [--reps N] [--same-numbers] [--fixed-step-fraction]
+// (--fixed-step-fraction: kinojgm with RiccatiIpmOptions::adaptive_step_fraction = false).
 #include <algorithm>
 #include <cstdlib>
 #include <cstring>
@@ -239,7 +240,7 @@ std::vector<Qp> closedLoopQps(int N, double inward) {
 }
 
 /// Solves every QP of `qps` `reps` times with each solver, alternating, and prints one line.
-void compare(const char* name, const std::vector<Qp>& qps, int reps, bool same_numbers) {
+void compare(const char* name, const std::vector<Qp>& qps, int reps, bool same_numbers, bool fixed_tau) {
   std::vector<double> t_port, t_avx, t_speed, t_robust, r_port, r_avx, r_robust;
   double its_ours = 0.0, its_speed = 0.0, du = 0.0, dx = 0.0, active = 0.0, du_precise = 0.0;
   int failures = 0, init0_failures = 0;
@@ -249,6 +250,7 @@ void compare(const char* name, const std::vector<Qp>& qps, int reps, bool same_n
     OcpQpSolution<12, 4> sol_p(qp), sol_a(qp);
     RiccatiIpmWorkspace<12, 4> ws_p(qp), ws_a(qp);
     RiccatiIpmOptions opt = MpcOptions::defaultQpOptions();
+    opt.adaptive_step_fraction = !fixed_tau;
     const RiccatiIpm<12, 4> portable(opt);
     opt.kernel = avx2 ? QpKernel::kAvx2 : QpKernel::kPortable;
     const RiccatiIpm<12, 4> fast(opt);
@@ -318,13 +320,16 @@ void compare(const char* name, const std::vector<Qp>& qps, int reps, bool same_n
 int main(int argc, char** argv) {
   int reps = 500;
   bool same_numbers = false;
+  bool fixed_tau = false;
   for (int i = 1; i < argc; ++i) {
     if (std::strcmp(argv[i], "--reps") == 0 && i + 1 < argc) {
       reps = std::max(1, std::atoi(argv[++i]));
     } else if (std::strcmp(argv[i], "--same-numbers") == 0) {
       same_numbers = true;
+    } else if (std::strcmp(argv[i], "--fixed-step-fraction") == 0) {
+      fixed_tau = true;
     } else {
-      std::fprintf(stderr, "usage: hpipm_compare [--reps N] [--same-numbers]\n");
+      std::fprintf(stderr, "usage: hpipm_compare [--reps N] [--same-numbers] [--fixed-step-fraction]\n");
       return 2;
     }
   }
@@ -333,12 +338,12 @@ int main(int argc, char** argv) {
   for (const int N : {10, 20, 40}) {
     char name[64];
     std::snprintf(name, sizeof(name), "bench N=%d", N);
-    compare(name, {firstSqpQp(N)}, reps, same_numbers);
+    compare(name, {firstSqpQp(N)}, reps, same_numbers, fixed_tau);
   }
   for (const double inward : {0.0, 0.02, 0.05, 0.1}) {
     char name[80];
     std::snprintf(name, sizeof(name), "closed loop N=20, faces moved in %.2f m", inward);
-    compare(name, closedLoopQps(20, inward), std::max(1, reps / 10), same_numbers);
+    compare(name, closedLoopQps(20, inward), std::max(1, reps / 10), same_numbers, fixed_tau);
   }
   return 0;
 }

@@ -253,6 +253,26 @@ BENCHMARK(BM_MpcRtiStep_Gp)
     ->ArgNames({"N", "kernel"})
     ->Unit(benchmark::kMicrosecond);
 
+/// BM_MpcRtiStep_Gp with the fixed fraction to the boundary (RiccatiIpmOptions::
+/// adaptive_step_fraction = false, tau = 0.995 at every iteration), the rule before the
+/// adaptive one became the default, in the same process.
+void BM_MpcRtiStep_Gp_FixedStepFraction(benchmark::State& state) {
+  const ResidualModel& gp = fittedResidualModel();
+  if (!gp.fitted()) {
+    state.SkipWithError("the ResidualModel could not be fitted");
+    return;
+  }
+  if (skipWithoutAvx2(state, state.range(1))) return;
+  MpcOptions o = benchOptions(static_cast<int>(state.range(0)), state.range(1));
+  o.qp.adaptive_step_fraction = false;
+  Mpc<ResidualModel> mpc(o, QuadrotorParams{}, gp);
+  runRti(state, &mpc);
+}
+BENCHMARK(BM_MpcRtiStep_Gp_FixedStepFraction)
+    ->ArgsProduct({{10, 20}, {0, 2}})
+    ->ArgNames({"N", "kernel"})
+    ->Unit(benchmark::kMicrosecond);
+
 /// The residual model alone: mean and Jacobian at a state of the scenario.
 void BM_ResidualModelMeanAndJacobian(benchmark::State& state) {
   const ResidualModel& gp = fittedResidualModel();

@@ -189,6 +189,47 @@ TEST(RiccatiIpm, WarmStartFromTheOptimumOfANearbyQpSavesIterations) {
   for (int k = 0; k < qp.horizon(); ++k) EXPECT_LT((sol.u[k] - cold_sol.u[k]).norm(), 1e-5);
 }
 
+// The adaptive fraction to the boundary (the default) reaches the same certified optimum
+// as the fixed factor, and in fewer iterations over a set of QPs with binding rows.
+TEST(RiccatiIpm, AdaptiveStepFractionReachesTheCertifiedOptimumInFewerIterationsThanTheFixedOne) {
+  for (const bool precise : {false, true}) {
+    RiccatiIpmOptions adaptive = precise ? RiccatiIpmOptions::precise() : RiccatiIpmOptions{};
+    ASSERT_TRUE(adaptive.adaptive_step_fraction);
+    RiccatiIpmOptions fixed = adaptive;
+    fixed.adaptive_step_fraction = false;
+    Rng rng(precise ? 41 : 40);
+    int its_adaptive = 0, its_fixed = 0;
+    for (int trial = 0; trial < 24; ++trial) {
+      const bool mpc_sized = trial % 2 == 1;
+      auto run = [&](auto qp) {
+        using Qp = decltype(qp);
+        using Sol = OcpQpSolution<Qp::kNx, Qp::kNu>;
+        Sol sa(qp), sf(qp);
+        RiccatiIpmWorkspace<Qp::kNx, Qp::kNu> ws(qp);
+        const auto solve = [&](const RiccatiIpmOptions& o, Sol* s) {
+          return RiccatiIpm<Qp::kNx, Qp::kNu>(o).solve(qp, s, &ws);
+        };
+        const OcpQpResult ra = solve(adaptive, &sa);
+        const OcpQpResult rf = solve(fixed, &sf);
+        ASSERT_EQ(ra.status, Status::kOk) << ra.message << " trial " << trial;
+        ASSERT_EQ(rf.status, Status::kOk) << rf.message << " trial " << trial;
+        if (precise && Qp::kNx < 12) expectCertifiedOptimum(qp, sa);
+        for (int k = 0; k < qp.horizon(); ++k)
+          EXPECT_LT((sa.u[k] - sf.u[k]).template lpNorm<Eigen::Infinity>(), precise ? 1e-7 : 1e-4) << "trial " << trial;
+        its_adaptive += ra.iterations;
+        its_fixed += rf.iterations;
+      };
+      if (mpc_sized)
+        run(randomQp<12, 4>(20, 13, rng, 0.8));
+      else
+        run(randomQp<5, 2>(6, 3, rng, 0.5));
+    }
+    EXPECT_LT(its_adaptive, its_fixed) << (precise ? "precise" : "default") << " tolerances";
+    std::printf("%s tolerances: %d iterations adaptive, %d fixed over 24 QPs\n", precise ? "precise" : "default",
+                its_adaptive, its_fixed);
+  }
+}
+
 #ifdef KINOJGM_HAVE_IPOPT
 /// The dense QP as an Ipopt NLP (all rows as general constraints, exact Hessian).
 testing::SparseNlp toIpopt(const DenseQp& d) {

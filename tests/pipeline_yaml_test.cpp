@@ -170,6 +170,7 @@ void eachField(F&& f, O&... o) {
   KF(mpc.qp.mu0);
   KF(mpc.qp.init_slack);
   KF(mpc.qp.step_fraction);
+  KF(mpc.qp.adaptive_step_fraction);
   KF(mpc.qp.regularization);
   KF(mpc.qp.warm_start);
   KF(mpc.qp.warm_start_floor);

@@ -280,6 +280,7 @@ void describe(V& v, RiccatiIpmOptions& p) {
   v("mu0", p.mu0);
   v("init_slack", p.init_slack);
   v("step_fraction", p.step_fraction);
+  v("adaptive_step_fraction", p.adaptive_step_fraction);
   v("regularization", p.regularization);
   v("warm_start", p.warm_start);
   v("warm_start_floor", p.warm_start_floor);

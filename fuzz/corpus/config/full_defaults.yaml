@@ -150,6 +150,7 @@ mpc:
     mu0: 1.0
     init_slack: 1.0
     step_fraction: 0.995
+    adaptive_step_fraction: true
     regularization: 1.0e-10
     warm_start: false
     warm_start_floor: 0.001

@@ -881,7 +881,9 @@ OcpQpResult RiccatiIpm<NX, NU>::solve(const Qp& qp, Solution* sol, Workspace* ws
     // complementarity tolerance buys nothing and makes the barrier terms needlessly
     // ill-conditioned, so the target is floored there.
     run.newtonStep(std::max(sigma * mu, 0.1 * options_.tol_comp * run.scale()), true);
-    const double alpha = std::min(1.0, options_.step_fraction * run.maxStep());
+    const double tau = options_.adaptive_step_fraction ? std::max(options_.step_fraction, 1.0 - mu / run.scale())
+                                                       : options_.step_fraction;
+    const double alpha = std::min(1.0, tau * run.maxStep());
     if (!(alpha > 0.0)) {
       res.status = Status::kNumericalError;
       res.message = "RiccatiIpm: zero step length";

@@ -45,7 +45,17 @@ struct RiccatiIpmOptions {
   double tol_comp{1e-8};        ///< Complementarity tolerance (max_i lam_i t_i), relative.
   double mu0{1.0};              ///< Cold start: every pair starts with lam_i t_i = mu0.
   double init_slack{1.0};       ///< Cold start: inequality slacks t_i start at >= this.
-  double step_fraction{0.995};  ///< Fraction-to-the-boundary factor tau in (0, 1).
+  /// Fraction-to-the-boundary factor tau in (0, 1): each step goes at most this
+  /// fraction of the way to the nearest bound of a slack or multiplier. With
+  /// adaptive_step_fraction it is the floor of the adaptive factor.
+  double step_fraction{0.995};
+  /// tau_k = max(step_fraction, 1 - mu_k / scale) at iteration k, mu_k the mean
+  /// complementarity of the iterate and scale the QP's dual scale (below): the steps
+  /// go nearer the boundary as the iterates converge (Nocedal & Wright's tau_k -> 1,
+  /// IPOPT's max(0.99, 1 - mu)), which saves the last of the few iterations an RTI
+  /// step needs (3.16 -> 2.33 per step on the GP-MPC benchmark at N = 20, the same
+  /// tolerances; docs/BENCHMARKS.md). false: tau = step_fraction at every iteration.
+  bool adaptive_step_fraction{true};
   double regularization{1e-10}; ///< Added to the diagonal of every reduced input Hessian.
   /// Start from the primal-dual point in the solution argument (states, inputs,
   /// multipliers, slacks) instead of a cold start (zero states and inputs, multipliers
