@@ -236,15 +236,24 @@ const ResidualModel& fittedResidualModel() {
   return model;
 }
 
-void BM_MpcRtiStep_Gp(benchmark::State& state) {
+/// The GP-MPC's RTI steps with the benchmark's options (arguments N, kernel), after
+/// `adjust` changes them.
+template <class Adjust>
+void runRtiGp(benchmark::State& state, Adjust adjust) {
   const ResidualModel& gp = fittedResidualModel();
   if (!gp.fitted()) {
     state.SkipWithError("the ResidualModel could not be fitted");
     return;
   }
   if (skipWithoutAvx2(state, state.range(1))) return;
-  Mpc<ResidualModel> mpc(benchOptions(static_cast<int>(state.range(0)), state.range(1)), QuadrotorParams{}, gp);
+  MpcOptions o = benchOptions(static_cast<int>(state.range(0)), state.range(1));
+  adjust(&o);
+  Mpc<ResidualModel> mpc(o, QuadrotorParams{}, gp);
   runRti(state, &mpc);
+}
+
+void BM_MpcRtiStep_Gp(benchmark::State& state) {
+  runRtiGp(state, [](MpcOptions*) {});
 }
 /// Second argument: the QP factorisation kernel (setQpKernel: 0 portable default,
 /// 1 portable fused, 2 AVX2+FMA).
@@ -257,16 +266,7 @@ BENCHMARK(BM_MpcRtiStep_Gp)
 /// adaptive_step_fraction = false, tau = 0.995 at every iteration), the rule before the
 /// adaptive one became the default, in the same process.
 void BM_MpcRtiStep_Gp_FixedStepFraction(benchmark::State& state) {
-  const ResidualModel& gp = fittedResidualModel();
-  if (!gp.fitted()) {
-    state.SkipWithError("the ResidualModel could not be fitted");
-    return;
-  }
-  if (skipWithoutAvx2(state, state.range(1))) return;
-  MpcOptions o = benchOptions(static_cast<int>(state.range(0)), state.range(1));
-  o.qp.adaptive_step_fraction = false;
-  Mpc<ResidualModel> mpc(o, QuadrotorParams{}, gp);
-  runRti(state, &mpc);
+  runRtiGp(state, [](MpcOptions* o) { o->qp.adaptive_step_fraction = false; });
 }
 BENCHMARK(BM_MpcRtiStep_Gp_FixedStepFraction)
     ->ArgsProduct({{10, 20}, {0, 2}})
