@@ -190,7 +190,9 @@ TEST(UnknownClearance, TheMemoizedCheckAnswersAsTheDirectOneForEveryRadius) {
 
 TEST(UnknownClearance, ClearAroundAgreesWithABruteForceOverVoxelCentres) {
   // isClearAround() against the definition, evaluated over every voxel of a box: no
-  // unknown voxel centre within the radius of p unless within the exempt radius of e.
+  // unknown voxel centre within the radius of p unless within the exempt radius of e
+  // and either no nearer to p than to e or to the anchor a, or more than 60 deg off
+  // the direction p - a.
   Trunk s;
   const double res = s.map.resolution();
   const UnknownClearance uc(0.3, res);
@@ -203,27 +205,34 @@ TEST(UnknownClearance, ClearAroundAgreesWithABruteForceOverVoxelCentres) {
     ASSERT_TRUE(s.map.setState(idx, CellState::kUnknown));
     unknown.push_back(idx);
   }
-  int refused = 0, exempted = 0;
+  int refused = 0, exempted = 0, approached = 0;
   for (int trial = 0; trial < 400; ++trial) {
     const Vec3 p = base + Vec3(u(rng), u(rng), u(rng));
     const Vec3 e = p + 0.4 * Vec3(u(rng), u(rng), u(rng));
+    const Vec3 a = e + 0.2 * Vec3(u(rng), u(rng), u(rng));
     const double r = 0.05 + 0.3 * (u(rng) + 0.5), er = 0.4 * (u(rng) + 0.5);
-    bool clear = true, any_exempt = false;
+    bool clear = true, any_exempt = false, any_approached = false;
     for (const Vec3i& idx : unknown) {
       const Vec3 q = s.map.toCenter(idx);
       if ((q - p).norm() > r) continue;
       if ((q - e).norm() <= er) {
-        any_exempt = true;
-        continue;
+        const double cos_heading = (p - a).dot(q - a) / ((p - a).norm() * (q - a).norm());
+        if ((q - p).norm() >= std::min((q - e).norm(), (q - a).norm()) || cos_heading <= 0.5) {
+          any_exempt = true;
+          continue;
+        }
+        any_approached = true;  // beside the vehicle, but p heads for it
       }
       clear = false;
     }
     refused += !clear;
+    approached += any_approached;
     exempted += clear && any_exempt;
-    EXPECT_EQ(uc.isClearAround(s.map, p, r, e, er), clear) << "trial " << trial;
+    EXPECT_EQ(uc.isClearAround(s.map, p, r, e, er, a), clear) << "trial " << trial;
   }
   EXPECT_GT(refused, 20);
   EXPECT_GT(exempted, 5);
+  EXPECT_GT(approached, 5);
   // A point at the exempt centre is clear for any radius up to the exempt radius.
   EXPECT_TRUE(uc.isClearAround(s.map, s.map.toCenter(unknown[0]), 0.3, s.map.toCenter(unknown[0]), 0.3));
 }

@@ -194,12 +194,36 @@ TEST(LocalPlanner, NearTheVehicleOnlyTheCamerasViewIsExemptFromTheUnknownClearan
   planner.setCameraHeading(0.25);
   EXPECT_TRUE(planner.checkSafe(back, vehicle)) << planner.checkSafe(back, vehicle).message();
 
+  // ... but out of the view a route may not approach them: Table II seed 91 [0,2,0]
+  // crept backwards 0.04 m per replan for 5 s, camera 65 deg away, each route within
+  // the exempt radius of where the vehicle then was, to 0.05 m of a trunk it never saw.
+  // Here an unknown voxel 0.3 m behind the vehicle and a creep of 0.04 m towards it.
+  ASSERT_TRUE(k.map.setState(k.map.toIndex(Vec3(0.05, 0.25, 1.55)), CellState::kFree));
+  ASSERT_TRUE(k.map.setState(k.map.toIndex(Vec3(-0.25, 0.05, 1.55)), CellState::kUnknown));
+  const Route nudge = brakingRoute(vehicle, Vec3(-0.4, 0, 0), Vec3(2, 0, 0), 0.2);
+  ASSERT_NEAR((nudge.endPosition() - Vec3(0.01, 0.05, 1.55)).norm(), 0.0, 1e-9);
+  planner.setCameraHeading(0.0);  // looking away
+  const Check crept = planner.checkSafe(nudge, vehicle);
+  EXPECT_FALSE(crept) << "a creep towards an unseen voxel beside the vehicle";
+  // Looking at it, the samples are in the blind zone, but the rest point, 0.26 m from
+  // the voxel (nearer than the vehicle), is not exempt: no view makes it safe to stop
+  // a vehicle radius from unknown space. (Seed 91's creeps were shorter than half a
+  // voxel, so every sample counted as in the view; the rest point refuses them.)
+  planner.setCameraHeading(kPi);
+  const Check rest = planner.checkSafe(nudge, vehicle);
+  EXPECT_FALSE(rest);
+  EXPECT_NE(rest.message().find("rest"), std::string::npos) << rest.message();
+  const Route away = brakingRoute(vehicle, Vec3(0.4, 0, 0), Vec3(-2, 0, 0), 0.2);
+  EXPECT_TRUE(planner.checkSafe(away, vehicle)) << planner.checkSafe(away, vehicle).message();
+  planner.setCameraHeading(kPi);  // the route away out of the view: leaving it is allowed
+  EXPECT_TRUE(planner.checkSafe(away, vehicle)) << planner.checkSafe(away, vehicle).message();
+  ASSERT_TRUE(k.map.setState(k.map.toIndex(Vec3(-0.25, 0.05, 1.55)), CellState::kFree));
+
   // The view is judged by the route's bearing from its start, not from the vehicle: a
   // vehicle held 0.2 m off its route by a wind its controller does not know (the Zhou
   // baseline) would otherwise see the start of every route behind it. Here the route
   // runs along +x (the camera's heading) from A, the vehicle 0.2 m to A's +y, and an
   // unknown voxel 0.3 m on A's other side, 0.5 m from the vehicle.
-  ASSERT_TRUE(k.map.setState(k.map.toIndex(Vec3(0.05, 0.25, 1.55)), CellState::kFree));
   const Route ahead = brakingRoute(vehicle, Vec3(2, 0, 0), Vec3(-2, 0, 0), 1.0);
   const Vec3 held_off(0.05, 0.25, 1.55);
   ASSERT_TRUE(k.map.setState(k.map.toIndex(Vec3(0.05, -0.25, 1.55)), CellState::kUnknown));

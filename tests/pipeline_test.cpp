@@ -215,8 +215,11 @@ TEST(Pipeline, WithLatencyThePlanAfterAnEmergencyRouteContinuesItWhereItTakesEff
 /// A depth scan from (0, 0, 1.5): a ring of returns 1.6 m around it, from z = 0.5 to
 /// 2.9 m, with four gaps 1 m wide (at 45, 135, 225 and 315 deg), closed by the main
 /// margin (0.45 m, with the voxels' quantisation) and open at the rescue inflation
-/// (0.35 m); returns 6 m away through the gaps make them and the space beyond known
-/// free.
+/// (0.35 m); returns 6 m away through the gaps (every 1 deg across, every 2 deg from
+/// 60 deg below the horizon to 60 deg above) make them and the space beyond known
+/// free: dense enough that no voxel beside the way out stays unknown, since a route
+/// may not head for unknown space beside the vehicle (UnknownClearance::isClearAround()).
+/// The map is not rescanned on the way.
 std::vector<Vec3> ringWithNarrowGaps() {
   std::vector<Vec3> pts;
   const double r = 1.6, half_gap = 0.5;
@@ -231,8 +234,8 @@ std::vector<Vec3> ringWithNarrowGaps() {
     for (double z = 0.5; z <= 2.9; z += 0.05) pts.emplace_back(r * std::cos(a), r * std::sin(a), z);
   }
   for (int g = 0; g < 4; ++g)
-    for (double d = -16.0; d <= 16.0; d += 2.0)
-      for (double el = -16.0; el <= 16.0; el += 4.0) {
+    for (double d = -16.0; d <= 16.0; d += 1.0)
+      for (double el = -60.0; el <= 60.0; el += 2.0) {
         const double a = kPi / 4.0 + g * kPi / 2.0 + d * kPi / 180.0, e = el * kPi / 180.0;
         pts.push_back(Vec3(0, 0, 1.5) + 6.0 * Vec3(std::cos(e) * std::cos(a), std::cos(e) * std::sin(a), std::sin(e)));
       }

@@ -129,11 +129,15 @@ bool LocalPlanner<Map, Searcher>::unknownClearAt(const Vec3& p, const Vec3& vehi
       d.head<2>().norm() > 0.5 * map_->resolution() &&
       std::abs(std::remainder(std::atan2(d.y(), d.x()) - heading_, 2.0 * kPi)) > options_.unknown_view_half_angle) {
     // Out of the camera's view: the full radius, however near the vehicle, but for the
-    // vehicle's own surroundings (centre distances, as for the rest point in
-    // checkSafe()). Exempting whole samples near the vehicle instead would let it creep
-    // on, exempt step by exempt step, into a face it never saw (seed 48 [0,2,0] with a
-    // 30 m window: 0.1-0.6 m/s backwards, down to 0.227 m of a trunk).
-    return unknown_.isClearAround(*map_, p, options_.unknown_clearance + 0.5 * map_->resolution(), vehicle, exempt);
+    // vehicle's own surroundings that the point is no nearer to than the vehicle or the
+    // route's start (UnknownClearance::isClearAround(); centre distances, as
+    // for the rest point in checkSafe()). Exempting whole samples near the vehicle
+    // instead would let it creep on, exempt step by exempt step, into a face it never
+    // saw (seed 48 [0,2,0] with a 30 m window: 0.1-0.6 m/s backwards, down to 0.227 m of
+    // a trunk); so would exempting the surroundings it approaches (Table II seed 91
+    // [0,2,0]: 0.04 m per replan, down to 0.05 m).
+    return unknown_.isClearAround(*map_, p, options_.unknown_clearance + 0.5 * map_->resolution(), vehicle, exempt,
+                                  origin);
   }
   // Within a replan the map does not change: the memo answers the many checks of the
   // same voxels (every commit point H re-checks the same stretch of the whole route).
@@ -167,7 +171,8 @@ Check LocalPlanner<Map, Searcher>::checkSafe(const Route& route, const Vec3& veh
   const double r_rest = std::min(options_.unknown_rest_clearance, options_.unknown_clearance);
   const double half = 0.5 * map_->resolution();
   if (r_rest > 0.0 &&
-      !unknown_.isClearAround(*map_, route.endPosition(), r_rest + half, vehicle, options_.unknown_clearance + half))
+      !unknown_.isClearAround(*map_, route.endPosition(), r_rest + half, vehicle, options_.unknown_clearance + half,
+                              route.startPosition()))
     return fail("comes to rest within the unknown-space rest clearance", route.duration());
   return ok();
 }

@@ -66,7 +66,8 @@
 /// unknown clearance (ramped from the vehicle's position at commit time, in the
 /// camera's view only when a heading was given); its rest
 /// point has no unknown voxel centre within unknown_rest_clearance (no ramp; the
-/// voxels within unknown_clearance of the vehicle's position exempt); its speed
+/// voxels within unknown_clearance of the vehicle's position and no nearer to the
+/// rest point than to the vehicle or the route's start exempt); its speed
 /// stays within v_max and its commanded acceleration within a_max (up to 1e-6
 /// relative). Emergency brakes are the only routes exempt, and they are counted.
 ///

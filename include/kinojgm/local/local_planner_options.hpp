@@ -112,14 +112,17 @@ struct LocalPlannerOptions {
   /// unknown_clearance) from unknown space without the ramp, however near the vehicle
   /// it is (issue 10, Table II seed 33: a brake came to rest 0.4 m ahead, inside
   /// unknown_blind, beside a trunk face the camera had not yet seen). Voxels within
-  /// unknown_clearance of the vehicle's own position are exempt: the vehicle is there,
-  /// and near-lens voxels beside it are seldom observed. >= 0; 0 turns it off.
+  /// unknown_clearance of the vehicle's own position and no nearer to the rest point
+  /// than to the vehicle or the route's start are exempt: the vehicle is there, and
+  /// near-lens voxels beside it are seldom observed, but a route may not approach them
+  /// (UnknownClearance::isClearAround()). >= 0; 0 turns it off.
   double unknown_rest_clearance{0.25};
   /// The blind zone and the ramp of unknown_clearance hold only in the camera's view:
   /// for a point whose horizontal bearing from the vehicle is more than this angle
   /// [rad] from the camera's heading (LocalPlanner::setCameraHeading()), the full
   /// unknown_clearance applies however near the vehicle it is, the voxels within
-  /// unknown_clearance of the vehicle itself exempt (as for the rest point). The ramp
+  /// unknown_clearance of the vehicle itself exempt as long as the point is no nearer
+  /// to them than the vehicle or the route's start is (as for the rest point). The ramp
   /// rests on "the space was in front of the camera on the way"; a vehicle turning
   /// faster than its camera flies where it has not looked (held-out seed 27 [-1,2,0]
   /// with horizon 9.5: a committed route 0.42 m from the vehicle, 100 deg off the

@@ -126,23 +126,49 @@ class UnknownClearance {
 
   /// True when no voxel whose centre lies within `radius` [m] of p is Unknown or out of
   /// the window, leaving out the voxels whose centre lies within `exempt_radius` [m] of
-  /// `exempt` (the vehicle's own surroundings: it is there). Centre distances, not the
-  /// conservative cube gaps of isClear(), so that a point at `exempt` itself is clear
-  /// whenever radius <= exempt_radius. radius <= radius() + resolution / 2. `Map` needs
-  /// toCenter(idx) as well.
+  /// `exempt` (the vehicle's own surroundings: it is there) that p is not heading for:
+  /// p is no nearer to it than `exempt` or `anchor` (the start of the route p is on)
+  /// is, or p - anchor points more than 60 deg away from it. So a route may leave or
+  /// pass the unknown voxels the vehicle is beside (an unobserved voxel above a vehicle
+  /// moving sideways), and come to rest where it starts, but not head for them:
+  /// otherwise a vehicle could creep on, a few centimetres per replan, each route
+  /// within the exempt radius of where the vehicle then was, into a face it never saw
+  /// (issue 13, Table II seed 91 [0,2,0]: 0.04 m per replan backwards for 5 s, the
+  /// camera 65 deg away, to 0.05 m of a trunk). The anchor keeps a route that starts
+  /// where the vehicle should be (on its committed route, a few centimetres from where
+  /// a hover drifted) from being refused for that drift. Centre distances,
+  /// not the conservative cube gaps of isClear(), so that a point at `exempt` itself is
+  /// clear whenever radius <= exempt_radius. radius <= radius() + resolution / 2. `Map`
+  /// needs toCenter(idx) as well.
   template <class Map>
-  bool isClearAround(const Map& map, const Vec3& p, double radius, const Vec3& exempt, double exempt_radius) const {
+  bool isClearAround(const Map& map, const Vec3& p, double radius, const Vec3& exempt, double exempt_radius,
+                     const Vec3& anchor) const {
     const Vec3i c = map.toIndex(p);
     const Vec3 centre = map.toCenter(c);
     const double r2 = radius * radius, e2 = exempt_radius * exempt_radius;
     for (const Offset& o : stencil_) {
       if (o.gap > radius + 1e-9) break;  // centre distances are >= the cube gap
       const Vec3 q = centre + o.d.cast<double>() * resolution_;
-      if ((q - p).squaredNorm() > r2 || (q - exempt).squaredNorm() <= e2) continue;
+      const double dp2 = (q - p).squaredNorm();
+      if (dp2 > r2) continue;
+      const double de2 = (q - exempt).squaredNorm();
+      if (de2 <= e2) {
+        const Vec3 to_q = q - anchor, moved = p - anchor;
+        const double da2 = to_q.squaredNorm();
+        // Not nearer than before, or moving past it: more than 60 deg off its direction.
+        if (dp2 >= std::min(de2, da2) || 4.0 * std::pow(std::max(moved.dot(to_q), 0.0), 2) <= moved.squaredNorm() * da2)
+          continue;
+      }
       const CellState s = map.state(Vec3i(c + o.d));
       if (s == CellState::kUnknown || s == CellState::kOutOfWindow) return false;
     }
     return true;
+  }
+
+  /// isClearAround() with the anchor at `exempt`.
+  template <class Map>
+  bool isClearAround(const Map& map, const Vec3& p, double radius, const Vec3& exempt, double exempt_radius) const {
+    return isClearAround(map, p, radius, exempt, exempt_radius, exempt);
   }
 
   /// isClear() of a point at distance `from_vehicle` [m] from the vehicle, with the
