@@ -61,6 +61,43 @@ TEST(Escape, FromInsideTheMarginReachesAFreeVoxelWithoutApproachingTheObstacle) 
   EXPECT_GT(s.world.distance(e.route.endPosition()), c0) << "moves away from the trunk";
 }
 
+TEST(Escape, UnknownSpaceCountsAsAnObstacleSoTheEscapeDoesNotBackIntoWhatWasNeverSeen) {
+  // Table II seed 48 [-1,2,0], reduced: inside a trunk's margin, the way out that the
+  // seen obstacles suggest leads towards space the camera never observed. Here the
+  // voxels from x = 1.2 m on are unknown (a slab, as behind a camera looking along -x).
+  Trunk s;
+  const Vec3 p(0.82, 0.1, 1.5);  // inside the 0.45 m margin, 0.38 m from the slab's face
+  ASSERT_FALSE(s.map.isFree(p, false));
+  auto slabDistance = [&](const Vec3& q) { return std::max(1.2 - q.x(), 0.0); };
+  EscapeOptions o;
+  const EscapeResult seen_only = planEscape(s.map, KinoState{p, Vec3::Zero()}, Vec3::Zero(), o);
+  ASSERT_EQ(seen_only.status, Status::kOk) << seen_only.message;
+  for (int z = 0; z < 50; ++z)
+    for (int y = -40; y < 40; ++y)
+      for (int x = 12; x < 40; ++x) {
+        const Vec3i idx(x, y, z - 25);
+        if (!s.map.inWindow(idx)) continue;
+        ASSERT_TRUE(s.map.setState(idx, CellState::kUnknown));
+      }
+  ASSERT_EQ(s.map.state(Vec3(1.25, 0.1, 1.5)), CellState::kUnknown);
+  ASSERT_EQ(s.map.state(Vec3(1.15, 0.1, 1.5)), CellState::kFree);
+
+  const EscapeResult e = planEscape(s.map, KinoState{p, Vec3::Zero()}, Vec3::Zero(), o);
+  ASSERT_EQ(e.status, Status::kOk) << e.message;
+  EXPECT_LE(e.start_clearance, slabDistance(p) + 1e-9);
+  const double bound = std::min(e.start_clearance, o.min_clearance) - o.clearance_slack;
+  double closest = 1e9, seen_only_closest = 1e9, bark = 1e9;
+  forEachSample(e.route, [&](const RouteSample& q) {
+    closest = std::min(closest, slabDistance(q.p));
+    bark = std::min(bark, s.world.distance(q.p));
+  });
+  forEachSample(seen_only.route, [&](const RouteSample& q) { seen_only_closest = std::min(seen_only_closest, slabDistance(q.p)); });
+  EXPECT_LT(seen_only_closest, bound) << "by the seen obstacles alone, the way out runs into the unknown slab";
+  EXPECT_GE(closest, bound - 1e-9) << "unknown space keeps the escape's clearance bound as obstacles do";
+  EXPECT_TRUE(s.map.isFree(e.route.endPosition(), false));
+  EXPECT_GT(bark, 0.25) << "nor does it run into the trunk";
+}
+
 TEST(Escape, TheGroundCountsAsAnObstacleSoASinkingVehicleStopsAboveIt) {
   Trunk s;  // the map holds no floor: the camera rarely sees it
   const Vec3 p(2.5, 0.0, 0.6);

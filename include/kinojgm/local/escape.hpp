@@ -16,8 +16,10 @@
 ///    global grid, from the vehicle's voxel through known free voxels (inflated ones
 ///    may be crossed; obstacles and unknown space, which may hide one, not), out to
 ///    EscapeOptions::search_radius; the first `max_candidates` voxels reached that
-///    are free in the inflated layer (known free: isFree(idx, false)) are the
-///    candidates, nearest first (BFS order = 26-connected distance).
+///    are free in the inflated layer (known free: isFree(idx, false)) and whose
+///    centre keeps the clearance bound of 3. are the candidates, nearest first (BFS
+///    order = 26-connected distance); if none keeps it, the first `max_candidates`
+///    free ones (at most 40 x max_candidates free voxels are examined).
 /// 2. Routes per candidate q, each followed by a rest segment at q: (a) one cubic
 ///    segment from (p, v) to (q, 0) over a duration T (the double integrator's
 ///    fixed-time boundary-value solution, the same cubic as the searchers' analytic
@@ -28,9 +30,14 @@
 ///    such a cubic from rest (the shortest stop when moving towards the obstacle).
 ///    The one keeping more clearance is taken.
 /// 3. Clearance: every 0.02 s the distance from the route to the nearest Occupied
-///    voxel cube of the window (brute force over the occupied voxels near the
-///    candidates, exact for axis-aligned cubes) or to the ground plane floor_z. A
-///    candidate is accepted when that
+///    voxel cube of the window, to the nearest Unknown voxel cube on the boundary of
+///    known free space (unknown space may hide an obstacle, and a route from known
+///    free space into unknown space crosses that boundary), or to the ground plane
+///    floor_z (brute force over those voxels near the candidates, exact for
+///    axis-aligned cubes). Without the unknown voxels an escape chose its way by the
+///    obstacles seen only: Table II seed 48 [-1,2,0], a chain of 31 escapes backed the
+///    vehicle, camera looking away, into a trunk it had never seen. A candidate is
+///    accepted when that
 ///    clearance never drops below min(c_0, min_clearance) - clearance_slack, c_0 the
 ///    clearance at the start: the vehicle never moves closer to an obstacle than it
 ///    already is (unless c_0 is already comfortable). If no candidate is accepted the
@@ -38,8 +45,9 @@
 ///    effort (doing nothing is worse under a disturbance).
 ///
 /// Cost: the BFS touches at most (2 r / res + 1)^3 voxels (29 791 for r = 1.5 m at
-/// 0.1 m) and each candidate costs (T / 0.02) x (occupied voxels near it) point-cube
-/// distances; a few milliseconds, only when the vehicle is inside a margin. The
+/// 0.1 m) and each candidate costs (T / 0.02) x (obstacle voxels near it) point-cube
+/// distances, plus one state query per voxel of the box around the start for the
+/// unknown boundary; a few milliseconds, only when the vehicle is inside a margin. The
 /// function allocates (it is a rare rescue, not a hot path).
 
 #include <algorithm>
@@ -106,7 +114,7 @@ struct EscapeResult {
   std::string message;
   Route route;                   ///< The escape route, ending at rest at `target`.
   Vec3 target{Vec3::Zero()};     ///< Centre of the chosen free voxel [m].
-  double start_clearance{0.0};   ///< Clearance of the start to the occupied voxels and the ground [m].
+  double start_clearance{0.0};   ///< Clearance of the start to the occupied voxels, unknown space and the ground [m].
   double min_clearance{0.0};     ///< Smallest clearance along the route [m].
   int candidates{0};             ///< Candidate targets evaluated.
   bool ok() const { return status == Status::kOk; }
@@ -164,7 +172,48 @@ EscapeResult planEscape(const Map& map, const KinoState& start, const Vec3& e_f,
   const int r = std::max(1, static_cast<int>(std::ceil(options.search_radius / res)));
   const int n = 2 * r + 1;
 
-  // 1. BFS through non-occupied voxels; candidates are the first free ones reached.
+  // The obstacle voxels that can matter. The cubic brakes first: it can overshoot by
+  // about |v|^2 / (2 a_max) beyond the candidates, which lie within search_radius.
+  const double box_half = options.search_radius + start.v.squaredNorm() / (2.0 * options.a_max) + 1.0;
+  std::vector<Vec3> obstacles;  // occupied and boundary-unknown voxel centres
+  const Aabb box{start.p - Vec3::Constant(box_half), start.p + Vec3::Constant(box_half)};
+  map.forEachOccupied(box, [&](const Vec3& c) { obstacles.push_back(c); });
+  // The unknown voxels of the window that touch a known free one (6-neighbours).
+  {
+    const Vec3i lo = map.toIndex(box.min), hi = map.toIndex(box.max);
+    const Vec3i nb[6] = {Vec3i(1, 0, 0), Vec3i(-1, 0, 0), Vec3i(0, 1, 0), Vec3i(0, -1, 0), Vec3i(0, 0, 1), Vec3i(0, 0, -1)};
+    for (int z = lo.z(); z <= hi.z(); ++z)
+      for (int y = lo.y(); y <= hi.y(); ++y)
+        for (int x = lo.x(); x <= hi.x(); ++x) {
+          const Vec3i idx(x, y, z);
+          if (map.state(idx) != CellState::kUnknown) continue;
+          for (const Vec3i& d : nb) {
+            if (map.state(Vec3i(idx + d)) == CellState::kFree) {
+              obstacles.push_back(map.toCenter(idx));
+              break;
+            }
+          }
+        }
+  }
+  auto clearance = [&](const Vec3& p) {
+    double c = p.z() - options.floor_z;  // the ground (infinite without one)
+    for (const Vec3& o : obstacles) c = std::min(c, detail::pointCubeDistance(p, o, res));
+    return c;
+  };
+  // clearance(p) >= c, stopping at the first obstacle nearer than c.
+  auto clearOf = [&](const Vec3& p, double c) {
+    if (p.z() - options.floor_z < c) return false;
+    for (const Vec3& o : obstacles)
+      if (detail::pointCubeDistance(p, o, res) < c) return false;
+    return true;
+  };
+  out.start_clearance = clearance(start.p);
+  const double bound = std::min(out.start_clearance, options.min_clearance) - options.clearance_slack;
+
+  // 1. BFS through non-occupied voxels; candidates are the first free ones reached
+  // that keep the bound themselves (a route cannot keep it if its end does not). Free
+  // voxels that do not are searched through, and kept as the best effort's candidates
+  // in case none does; the checks are capped at 40 per candidate wanted.
   std::vector<std::uint8_t> seen(static_cast<std::size_t>(n) * n * n, 0);
   auto slot = [&](const Vec3i& d) {
     return (static_cast<std::size_t>(d.z() + r) * n + static_cast<std::size_t>(d.y() + r)) * n +
@@ -172,14 +221,22 @@ EscapeResult planEscape(const Map& map, const KinoState& start, const Vec3& e_f,
   };
   std::vector<Vec3i> queue{Vec3i::Zero()};
   seen[slot(Vec3i::Zero())] = 1;
-  std::vector<Vec3> candidates;
-  for (std::size_t head = 0; head < queue.size() && static_cast<int>(candidates.size()) < options.max_candidates;
+  std::vector<Vec3> candidates, near_candidates;
+  int checks = 0;
+  const int max_checks = 40 * options.max_candidates;
+  for (std::size_t head = 0; head < queue.size() && static_cast<int>(candidates.size()) < options.max_candidates &&
+                             checks < max_checks;
        ++head) {
     const Vec3i d = queue[head];
     const Vec3i idx = s_idx + d;
     if (d != Vec3i::Zero() && map.isFree(idx, false)) {
-      candidates.push_back(map.toCenter(idx));
-      continue;  // a target; do not search beyond it
+      const Vec3 c = map.toCenter(idx);
+      ++checks;
+      if (clearOf(c, bound)) {
+        candidates.push_back(c);
+        continue;  // a target; do not search beyond it
+      }
+      if (static_cast<int>(near_candidates.size()) < options.max_candidates) near_candidates.push_back(c);
     }
     for (int dz = -1; dz <= 1; ++dz)
       for (int dy = -1; dy <= 1; ++dy)
@@ -194,26 +251,12 @@ EscapeResult planEscape(const Map& map, const KinoState& start, const Vec3& e_f,
           queue.push_back(nd);
         }
   }
+  if (candidates.empty()) candidates.swap(near_candidates);
   if (candidates.empty()) {
     out.status = Status::kNoPath;
     out.message = "planEscape: no free voxel reachable within " + std::to_string(options.search_radius) + " m";
     return out;
   }
-
-  // 2-3. The occupied voxels that can matter, then each candidate's best route.
-  // The cubic brakes first: it can overshoot by about |v|^2 / (2 a_max) beyond the
-  // candidates, which lie within search_radius.
-  const double box_half = options.search_radius + start.v.squaredNorm() / (2.0 * options.a_max) + 1.0;
-  std::vector<Vec3> occupied;
-  map.forEachOccupied(Aabb{start.p - Vec3::Constant(box_half), start.p + Vec3::Constant(box_half)},
-                      [&](const Vec3& c) { occupied.push_back(c); });
-  auto clearance = [&](const Vec3& p) {
-    double c = p.z() - options.floor_z;  // the ground (infinite without one)
-    for (const Vec3& o : occupied) c = std::min(c, detail::pointCubeDistance(p, o, res));
-    return c;
-  };
-  out.start_clearance = clearance(start.p);
-  const double bound = std::min(out.start_clearance, options.min_clearance) - options.clearance_slack;
 
   // Two ways to each candidate: the direct cubic (which may curve away while braking),
   // or a straight brake at the largest feasible deceleration followed by the cubic
