@@ -36,11 +36,13 @@ include(KinojgmWarnings)
 # so adding a module never means editing a list here.
 file(GLOB_RECURSE KINOJGM_SOURCES CONFIGURE_DEPENDS "${PROJECT_SOURCE_DIR}/src/*.cpp")
 add_library(kinojgm ${KINOJGM_SOURCES})
-# The AVX2 ray walk of VoxelMap's scan insertion, the GP's AVX2 rational-quadratic
-# kernel sum and RiccatiIpm's AVX2+FMA stage kernels are the only code built for AVX2;
-# each runs only after a run-time CPU check, so the library stays baseline x86-64.
+# The AVX2 and AVX-512 ray walks of VoxelMap's scan insertion, the GP's AVX2
+# rational-quadratic kernel sum and RiccatiIpm's AVX2+FMA stage kernels are the only
+# code built for AVX2 or AVX-512; each runs only after a run-time CPU check, so the
+# library stays baseline x86-64.
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$" AND CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
   set_source_files_properties("${PROJECT_SOURCE_DIR}/src/map/ray_walk_avx2.cpp" PROPERTIES COMPILE_OPTIONS "-mavx2")
+  set_source_files_properties("${PROJECT_SOURCE_DIR}/src/map/ray_walk_avx512.cpp" PROPERTIES COMPILE_OPTIONS "-mavx512f")
   # The GP kernel sum without FMA: it must round as the SSE2 path does (bit for bit).
   set_source_files_properties("${PROJECT_SOURCE_DIR}/src/gp/kernel_sum_avx2.cpp" PROPERTIES COMPILE_OPTIONS "-mavx2")
   # Likewise RiccatiIpm's AVX2+FMA stage factorisation (detail::cpuHasAvx2Fma() guards it).

@@ -83,7 +83,7 @@ void insertVoxelMap(benchmark::State& state, int width, int height, bool fresh, 
   params.ray_kernel = kernel;
   params.insert_threads = threads;
   if (!params.validate()) {
-    state.SkipWithError("this CPU has no AVX2");
+    state.SkipWithError("this CPU lacks the kernel's instruction set (AVX2 or AVX-512F)");
     return;
   }
   VoxelMap map(params);
@@ -430,6 +430,9 @@ int main(int argc, char** argv) {
       benchmark::RegisterBenchmark(("BM_InsertScan/VoxelMapAvx2" + suffix).c_str(), insertVoxelMap, w, h, fresh,
                                    RayKernel::kAvx2, 1)
           ->Unit(benchmark::kMicrosecond);
+      benchmark::RegisterBenchmark(("BM_InsertScan/VoxelMapAvx512" + suffix).c_str(), insertVoxelMap, w, h, fresh,
+                                   RayKernel::kAvx512, 1)
+          ->Unit(benchmark::kMicrosecond);
       // VoxelMapParams::insert_threads = 2: wall time is what the threads save (the
       // CPU column counts the calling thread only), so these report real time.
       benchmark::RegisterBenchmark(("BM_InsertScan/VoxelMapScalar2Threads" + suffix).c_str(), insertVoxelMap, w, h,
@@ -438,6 +441,10 @@ int main(int argc, char** argv) {
           ->UseRealTime();
       benchmark::RegisterBenchmark(("BM_InsertScan/VoxelMapAvx22Threads" + suffix).c_str(), insertVoxelMap, w, h,
                                    fresh, RayKernel::kAvx2, 2)
+          ->Unit(benchmark::kMicrosecond)
+          ->UseRealTime();
+      benchmark::RegisterBenchmark(("BM_InsertScan/VoxelMapAvx5122Threads" + suffix).c_str(), insertVoxelMap, w, h,
+                                   fresh, RayKernel::kAvx512, 2)
           ->Unit(benchmark::kMicrosecond)
           ->UseRealTime();
 #ifdef KINOJGM_HAVE_OCTOMAP

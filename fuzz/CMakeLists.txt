@@ -21,7 +21,8 @@ file(GLOB KINOJGM_FUZZ_SOURCES CONFIGURE_DEPENDS
 # The option structs' validate() bodies the config target reaches.
 list(APPEND KINOJGM_FUZZ_SOURCES
      "${PROJECT_SOURCE_DIR}/src/map/voxel_map_params.cpp" "${PROJECT_SOURCE_DIR}/src/map/ray_walk.cpp"
-     "${PROJECT_SOURCE_DIR}/src/map/ray_walk_avx2.cpp" "${PROJECT_SOURCE_DIR}/src/search/search_params.cpp"
+     "${PROJECT_SOURCE_DIR}/src/map/ray_walk_avx2.cpp" "${PROJECT_SOURCE_DIR}/src/map/ray_walk_avx512.cpp"
+     "${PROJECT_SOURCE_DIR}/src/search/search_params.cpp"
      "${PROJECT_SOURCE_DIR}/src/search/grid_astar.cpp" "${PROJECT_SOURCE_DIR}/src/corridor/corridor_options.cpp"
      "${PROJECT_SOURCE_DIR}/src/mpc/mpc_options.cpp" "${PROJECT_SOURCE_DIR}/src/mpc/riccati_ipm.cpp"
      "${PROJECT_SOURCE_DIR}/src/mpc/riccati_stage_avx2.cpp"
@@ -30,6 +31,7 @@ list(APPEND KINOJGM_FUZZ_SOURCES
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$")
   # As in the library (source properties do not cross directories).
   set_source_files_properties("${PROJECT_SOURCE_DIR}/src/map/ray_walk_avx2.cpp" PROPERTIES COMPILE_OPTIONS "-mavx2")
+  set_source_files_properties("${PROJECT_SOURCE_DIR}/src/map/ray_walk_avx512.cpp" PROPERTIES COMPILE_OPTIONS "-mavx512f")
   set_source_files_properties("${PROJECT_SOURCE_DIR}/src/mpc/riccati_stage_avx2.cpp"
                               PROPERTIES COMPILE_OPTIONS "-mavx2;-mfma")
 endif()

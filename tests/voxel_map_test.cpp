@@ -1272,16 +1272,38 @@ TEST(VoxelMapHotPaths, AllocateNothingAfterWarmUp) {
                                        << b.miss_voxels << ", flipped " << a.flipped << "/" << b.flipped;
 }
 
-TEST(VoxelMapRayKernel, ScalarIsForcedByTheParamsAndAvx2IsValidExactlyWhenTheCpuHasIt) {
+TEST(VoxelMapRayKernel, ScalarIsForcedByTheParamsAndEachVectorWalkIsValidExactlyWhenTheCpuHasIt) {
   VoxelMapParams p = smallParams();
   p.ray_kernel = RayKernel::kScalar;
   EXPECT_EQ(VoxelMap(p).rayKernel(), RayKernel::kScalar);
   p.ray_kernel = RayKernel::kAvx2;
   EXPECT_EQ(static_cast<bool>(p.validate()), detail::cpuHasAvx2());
+  if (detail::cpuHasAvx2()) {
+    EXPECT_EQ(VoxelMap(p).rayKernel(), RayKernel::kAvx2);
+  }
+  p.ray_kernel = RayKernel::kAvx512;
+  EXPECT_EQ(static_cast<bool>(p.validate()), detail::cpuHasAvx512());
+  if (detail::cpuHasAvx512()) {
+    EXPECT_EQ(VoxelMap(p).rayKernel(), RayKernel::kAvx512);
+  } else {
+    EXPECT_NE(p.validate().message().find("AVX-512F"), std::string::npos);
+  }
   p.ray_kernel = RayKernel::kAuto;
-  EXPECT_EQ(VoxelMap(p).rayKernel(), detail::cpuHasAvx2() ? RayKernel::kAvx2 : RayKernel::kScalar);
+  const RayKernel best = detail::cpuHasAvx512() ? RayKernel::kAvx512
+                         : detail::cpuHasAvx2() ? RayKernel::kAvx2
+                                                : RayKernel::kScalar;
+  EXPECT_EQ(VoxelMap(p).rayKernel(), best);
   p.ray_kernel = static_cast<RayKernel>(7);
   EXPECT_FALSE(p.validate());
+}
+
+/// The vector walks this CPU can run (kAvx2, kAvx512), each to be compared with the
+/// scalar walk.
+std::vector<RayKernel> vectorKernels() {
+  std::vector<RayKernel> k;
+  if (detail::cpuHasAvx2()) k.push_back(RayKernel::kAvx2);
+  if (detail::cpuHasAvx512()) k.push_back(RayKernel::kAvx512);
+  return k;
 }
 
 /// Appends n points seen from o that stress a ray walk: clutter near and beyond the
@@ -1315,7 +1337,7 @@ TEST(VoxelMapInsertThreads, ThreadedWalksBuildTheSameMapAndStatsAsOneThread) {
   // with one thread; both ray kernels.
   const ObstacleWorld world = smallForest(14.0, 70, 19, {Vec3(0, 0, 1), Vec3(2.5, -1.5, 1.2), Vec3(-3.2, 2.9, 0.7)});
   std::vector<RayKernel> kernels{RayKernel::kScalar};
-  if (detail::cpuHasAvx2()) kernels.push_back(RayKernel::kAvx2);
+  for (const RayKernel k : vectorKernels()) kernels.push_back(k);
   for (const RayKernel kernel : kernels) {
     VoxelMapParams mp;
     mp.window_size = Vec3(8.0, 7.3, 3.0);
@@ -1494,8 +1516,10 @@ TEST(VoxelMapCopyOccupancy, RefusesAnotherGridOrOtherProbabilitiesAndKeepsItsCel
   EXPECT_EQ(target.state(Vec3i(1, 1, 5)), CellState::kUnknown);
 }
 
-TEST(VoxelMapRayKernel, Avx2AndScalarWalksBuildTheSameMapBitForBitOnRandomScans) {
-  if (!detail::cpuHasAvx2()) GTEST_SKIP() << "no AVX2 on this CPU: only the scalar walk exists";
+TEST(VoxelMapRayKernel, EachVectorWalkAndTheScalarWalkBuildTheSameMapBitForBitOnRandomScans) {
+  if (vectorKernels().empty()) GTEST_SKIP() << "no AVX2 on this CPU: only the scalar walk exists";
+  for (const RayKernel kernel : vectorKernels()) {
+  SCOPED_TRACE(kernel == RayKernel::kAvx2 ? "AVX2" : "AVX-512");
   // Forest depth scans from poses near and far from the window's faces (rays leave
   // it), random clutter with far points (max-range truncation), points on voxel
   // faces, edges and corners (ties), zero-length and non-finite points, and
@@ -1506,10 +1530,10 @@ TEST(VoxelMapRayKernel, Avx2AndScalarWalksBuildTheSameMapBitForBitOnRandomScans)
   mp.max_range = 3.5;
   mp.ray_kernel = RayKernel::kScalar;
   VoxelMap scalar(mp);
-  mp.ray_kernel = RayKernel::kAvx2;
+  mp.ray_kernel = kernel;
   VoxelMap avx2(mp);
   ASSERT_EQ(scalar.rayKernel(), RayKernel::kScalar);
-  ASSERT_EQ(avx2.rayKernel(), RayKernel::kAvx2);
+  ASSERT_EQ(avx2.rayKernel(), kernel);
   DepthSensorParams sp;
   sp.width = 64;
   sp.height = 48;
@@ -1548,16 +1572,19 @@ TEST(VoxelMapRayKernel, Avx2AndScalarWalksBuildTheSameMapBitForBitOnRandomScans)
   EXPECT_GT(clipped, 1000u);
   EXPECT_GT(truncated, 1000u);
   EXPECT_GT(flipped, 1000u);
+  }
 }
 
-TEST(VoxelMapRayKernel, Avx2WalkEqualsTraceVoxelsOnEveryRayAlone) {
-  if (!detail::cpuHasAvx2()) GTEST_SKIP() << "no AVX2 on this CPU";
+TEST(VoxelMapRayKernel, EachVectorWalkEqualsTraceVoxelsOnEveryRayAlone) {
+  if (vectorKernels().empty()) GTEST_SKIP() << "no AVX2 on this CPU";
+  for (const RayKernel kernel : vectorKernels()) {
+  SCOPED_TRACE(kernel == RayKernel::kAvx2 ? "AVX2" : "AVX-512");
   // One ray per scan, so that the marked set is that ray's voxels (an independent
   // reference: traceVoxels, itself checked against a brute-force march).
   VoxelMapParams mp = smallParams();
   mp.max_range = kInf;
   mp.inflation = 0.0;
-  mp.ray_kernel = RayKernel::kAvx2;
+  mp.ray_kernel = kernel;
   Rng rng(4242);
   for (int k = 0; k < 300; ++k) {
     VoxelMap map(mp);
@@ -1585,6 +1612,7 @@ TEST(VoxelMapRayKernel, Avx2WalkEqualsTraceVoxelsOnEveryRayAlone) {
     EXPECT_EQ(got, expected) << "ray " << k;
     EXPECT_EQ(map.state(last), left ? CellState::kFree : CellState::kOccupied) << "ray " << k;
     EXPECT_EQ(r->clipped, left ? 1u : 0u);
+  }
   }
 }
 

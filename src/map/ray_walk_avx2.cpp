@@ -8,12 +8,12 @@
 #if defined(__x86_64__) && defined(__AVX2__)
 #include <immintrin.h>
 
+#include "ray_walk_lanes.hpp"
+
 namespace kinojgm {
 namespace detail {
 namespace {
 
-// detail::kDdaNever (static_assert'ed equal in ray_walk.cpp).
-constexpr std::int64_t kNever = std::int64_t{1} << 62;
 constexpr int kGroups = RayWalkLanes::kLanes / 4;  // 4 x int64 per register
 
 inline __m256i min64(__m256i a, __m256i b) {
@@ -21,61 +21,6 @@ inline __m256i min64(__m256i a, __m256i b) {
 }
 inline __m256i load(const std::int64_t* p) { return _mm256_load_si256(reinterpret_cast<const __m256i*>(p)); }
 inline void store(std::int64_t* p, __m256i v) { _mm256_store_si256(reinterpret_cast<__m256i*>(p), v); }
-
-// Queues a miss at lin unless the voxel is marked already (the scalar queue_miss).
-inline void queueMiss(RayWalkSink* s, std::int64_t lin) {
-  std::uint8_t& m = s->mark[lin];
-  if (m == 0) {
-    m = 1;
-    s->misses[s->num_misses++] = static_cast<std::uint32_t>(lin);
-  }
-}
-
-// The scalar finish(): the lane's walk stopped.
-inline void finishLane(const RayWalkLanes& l, int i, RayWalkSink* s) {
-  if (l.k_stop[i] < kNever) {
-    queueMiss(s, l.lin[i]);
-    ++s->clipped;
-  } else if (l.hit[i]) {
-    std::uint8_t& m = s->mark[l.lin[i]];
-    if (m != 2) {
-      m = 2;
-      s->hits[s->num_hits++] = static_cast<std::uint32_t>(l.lin[i]);
-    }
-  }
-}
-
-inline void loadLane(RayWalkLanes* l, int i, const RayWalk& r) {
-  l->kx[i] = r.kx;
-  l->ky[i] = r.ky;
-  l->kz[i] = r.kz;
-  l->dkx[i] = r.dkx;
-  l->dky[i] = r.dky;
-  l->dkz[i] = r.dkz;
-  l->lastx[i] = r.lastx;
-  l->lasty[i] = r.lasty;
-  l->lastz[i] = r.lastz;
-  l->dlx[i] = r.dlx;
-  l->dly[i] = r.dly;
-  l->dlz[i] = r.dlz;
-  l->lin[i] = r.lin;
-  l->k_stop[i] = r.k_stop;
-  l->hit[i] = r.hit;
-  l->busy[i] = true;
-}
-
-// An empty lane never steps: all keys kNever, so kmin = kNever >= k_stop, and
-// zero increments keep it there if the vector step runs over it.
-inline void emptyLane(RayWalkLanes* l, int i) {
-  l->kx[i] = l->ky[i] = l->kz[i] = kNever;
-  l->dkx[i] = l->dky[i] = l->dkz[i] = 0;
-  l->lastx[i] = l->lasty[i] = l->lastz[i] = kNever;
-  l->dlx[i] = l->dly[i] = l->dlz[i] = 0;
-  l->lin[i] = 0;
-  l->k_stop[i] = kNever;
-  l->hit[i] = false;
-  l->busy[i] = false;
-}
 
 }  // namespace
 
@@ -95,23 +40,7 @@ RayWalkResult walkRaysAvx2(const RayWalk* rays, std::size_t n, bool last_input, 
   for (int i = 0; i < RayWalkLanes::kLanes; ++i) busy_mask |= static_cast<unsigned>(L.busy[i]) << i;
   for (;;) {
     // Retire the lanes whose walk stopped and refill them.
-    for (unsigned c = check; c != 0; c &= c - 1) {
-      const int i = __builtin_ctz(c);
-      if (L.busy[i]) {
-        const std::int64_t kmin = L.kx[i] < L.ky[i] ? (L.kx[i] < L.kz[i] ? L.kx[i] : L.kz[i])
-                                                    : (L.ky[i] < L.kz[i] ? L.ky[i] : L.kz[i]);
-        if (kmin < L.k_stop[i]) continue;
-        finishLane(L, i, sink);
-        L.busy[i] = false;
-        busy_mask &= ~(1u << i);
-      }
-      if (L.next < n) {
-        loadLane(lanes, i, rays[L.next++]);
-        busy_mask |= 1u << i;  // a fresh ray may stop at once; the next pass retires it
-      } else {
-        emptyLane(lanes, i);
-      }
-    }
+    retireAndRefill(lanes, check, rays, n, &busy_mask, sink);
     check = 0;
     if (busy_mask == 0) return last_input ? RayWalkResult::kDone : RayWalkResult::kNeedRays;
     if (!last_input && L.next >= n && busy_mask != (1u << RayWalkLanes::kLanes) - 1)

@@ -55,10 +55,13 @@ Check VoxelMapParams::validate() const {
     return bad("clamp_max must be in (occupancy_threshold, 1)");
   if (std::isnan(max_range) || max_range <= 0.0) return bad("max_range must be > 0 (+infinity for no limit)");
   if (!std::isfinite(distance_max) || distance_max <= 0.0) return bad("distance_max must be finite and > 0");
-  if (ray_kernel != RayKernel::kAuto && ray_kernel != RayKernel::kScalar && ray_kernel != RayKernel::kAvx2)
-    return bad("ray_kernel must be kAuto, kScalar or kAvx2");
+  if (ray_kernel != RayKernel::kAuto && ray_kernel != RayKernel::kScalar && ray_kernel != RayKernel::kAvx2 &&
+      ray_kernel != RayKernel::kAvx512)
+    return bad("ray_kernel must be kAuto, kScalar, kAvx2 or kAvx512");
   if (ray_kernel == RayKernel::kAvx2 && !detail::cpuHasAvx2())
     return bad("ray_kernel kAvx2 needs a CPU with AVX2 (and an x86-64 GCC/Clang build)");
+  if (ray_kernel == RayKernel::kAvx512 && !detail::cpuHasAvx512())
+    return bad("ray_kernel kAvx512 needs a CPU with AVX-512F (and an x86-64 GCC/Clang build)");
   if (insert_threads < 1 || insert_threads > 64) return bad("insert_threads must be in 1..64");
   return ok();
 }

@@ -110,7 +110,7 @@ KINOJGM_ENUM_TABLE(CorridorMethod, {CorridorMethod::kLiu, "liu"});
 KINOJGM_ENUM_TABLE(InflationStencil, {InflationStencil::kVoxelGap, "voxel_gap"},
                    {InflationStencil::kCentreDistance, "centre_distance"});
 KINOJGM_ENUM_TABLE(RayKernel, {RayKernel::kAuto, "auto"}, {RayKernel::kScalar, "scalar"},
-                   {RayKernel::kAvx2, "avx2"});
+                   {RayKernel::kAvx2, "avx2"}, {RayKernel::kAvx512, "avx512"});
 KINOJGM_ENUM_TABLE(QpKernel, {QpKernel::kPortable, "portable"}, {QpKernel::kAuto, "auto"},
                    {QpKernel::kAvx2, "avx2"});
 KINOJGM_ENUM_TABLE(LimitNorm, {LimitNorm::kEuclidean, "euclidean"}, {LimitNorm::kPerAxis, "per_axis"});

@@ -241,10 +241,15 @@ Result<InsertStats> BasicVoxelMap<O>::insertPointCloud(const Vec3& origin_W, con
 
 template <class O>
 void BasicVoxelMap<O>::walk(const RayContext& ctx, const Vec3* points, std::size_t n, const WalkOut& out) const {
-  if (rayKernel() == RayKernel::kAvx2) {
-    walkAvx2(ctx, points, n, out);
-  } else {
-    walkScalar(ctx, points, n, out);
+  switch (rayKernel()) {
+    case RayKernel::kAvx512:
+      walkAvx512(ctx, points, n, out);
+      break;
+    case RayKernel::kAvx2:
+      walkAvx2(ctx, points, n, out);
+      break;
+    default:
+      walkScalar(ctx, points, n, out);
   }
 }
 
@@ -402,6 +407,26 @@ void BasicVoxelMap<O>::walkScalar(const RayContext& ctx, const Vec3* points, std
   st->clipped += clipped;
 }
 
+namespace detail {
+// Runs a vector ray walk to its end: refill() gives the kernel its first and next
+// rays, walk() calls it once; after each call its staging lists go to the per-scan
+// lists.
+template <class Refill, class Walk>
+void driveRayWalk(RayWalkSink* sink, std::vector<std::uint32_t>* hits, std::vector<std::uint32_t>* misses,
+                  Refill&& refill, Walk&& walk) {
+  refill();
+  for (;;) {
+    const RayWalkResult r = walk();
+    hits->insert(hits->end(), sink->hits, sink->hits + sink->num_hits);
+    misses->insert(misses->end(), sink->misses, sink->misses + sink->num_misses);
+    sink->num_hits = 0;
+    sink->num_misses = 0;
+    if (r == RayWalkResult::kDone) break;
+    if (r == RayWalkResult::kNeedRays) refill();
+  }
+}
+}  // namespace detail
+
 // The AVX2 walk (detail::walkRaysAvx2, 8 rays at once): rays are set up in chunks
 // small enough to stay in L1 and the kernel's staging lists are appended to the
 // per-scan lists whenever it stops. Marks the same voxels as walkScalar().
@@ -422,16 +447,34 @@ void BasicVoxelMap<O>::walkAvx2(const RayContext& ctx, const Vec3* points, std::
     }
     lanes.next = 0;
   };
-  refill();
-  for (;;) {
-    const detail::RayWalkResult r = detail::walkRaysAvx2(chunk, m, k >= n, &lanes, &sink);
-    out.hits->insert(out.hits->end(), sink.hits, sink.hits + sink.num_hits);
-    out.misses->insert(out.misses->end(), sink.misses, sink.misses + sink.num_misses);
-    sink.num_hits = 0;
-    sink.num_misses = 0;
-    if (r == detail::RayWalkResult::kDone) break;
-    if (r == detail::RayWalkResult::kNeedRays) refill();
-  }
+  detail::driveRayWalk(&sink, out.hits, out.misses, refill,
+                       [&] { return detail::walkRaysAvx2(chunk, m, k >= n, &lanes, &sink); });
+  st->clipped += sink.clipped;
+}
+
+// The AVX-512 walk (detail::walkRaysAvx512, 16 rays at once) over batches of rays set
+// up as a structure of arrays; otherwise as walkAvx2(). Marks the same voxels as
+// walkScalar().
+template <class O>
+void BasicVoxelMap<O>::walkAvx512(const RayContext& ctx, const Vec3* points, std::size_t n,
+                                  const WalkOut& out) const {
+  InsertStats* const st = out.st;
+  detail::RayWalkBatch batch;
+  detail::RayWalkLanes16 lanes;
+  lanes.reset();
+  detail::RayWalkSink sink;
+  sink.mark = out.mark;
+  std::size_t k = 0;
+  const auto refill = [&] {
+    batch.clear();
+    RayLane r;
+    while (k < n && !batch.full()) {
+      if (setupRay(ctx, points[k++], &r, st)) batch.push(r);
+    }
+    lanes.next = 0;
+  };
+  detail::driveRayWalk(&sink, out.hits, out.misses, refill,
+                       [&] { return detail::walkRaysAvx512(batch, k >= n, &lanes, &sink); });
   st->clipped += sink.clipped;
 }
 

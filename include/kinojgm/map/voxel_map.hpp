@@ -26,9 +26,11 @@
 /// at edges and corners included. The per-scan marks that make every voxel update
 /// once live in window-local order, so the walk never meets the ring's seams.
 /// Insertion costs one step per voxel crossed per ray. On CPUs with AVX2 the walk
-/// runs 8 rays at once (detail::walkRaysAvx2, chosen at run time, same decisions,
-/// same map bit for bit; VoxelMapParams::ray_kernel forces either walk): 1.1-1.4x
-/// the scalar walk, 6.0-6.6x OctoMap's insertPointCloud (docs/BENCHMARKS.md).
+/// runs 8 rays at once (detail::walkRaysAvx2), on CPUs with AVX-512F 16
+/// (detail::walkRaysAvx512), chosen at run time; same decisions, same map bit for
+/// bit; VoxelMapParams::ray_kernel forces any walk. Measured in docs/BENCHMARKS.md
+/// ("Hot kernels"): AVX2 1.1-1.4x the scalar walk, AVX-512 a further 5-20 %, 7.4-7.6x
+/// OctoMap's insertPointCloud on one core.
 ///
 /// Inflated layer and its guarantee. Each cell counts the occupied voxels u of the
 /// window with u - cell in the stencil S of VoxelMapParams::stencil (occupied cells
@@ -114,10 +116,13 @@ class BasicVoxelMap {
   // ---------------------------------------------------------------- geometry
   const VoxelMapParams& params() const { return params_; }
   const Occupancy& occupancy() const { return occ_; }
-  /// The ray walk insertPointCloud() runs: kAvx2 or kScalar (params().ray_kernel
-  /// with kAuto resolved for this CPU).
+  /// The ray walk insertPointCloud() runs: kAvx512, kAvx2 or kScalar
+  /// (params().ray_kernel with kAuto resolved for this CPU).
   RayKernel rayKernel() const {
-    return params_.ray_kernel != RayKernel::kScalar && detail::cpuHasAvx2() ? RayKernel::kAvx2 : RayKernel::kScalar;
+    const RayKernel k = params_.ray_kernel;
+    if (k == RayKernel::kScalar) return RayKernel::kScalar;
+    if ((k == RayKernel::kAuto || k == RayKernel::kAvx512) && detail::cpuHasAvx512()) return RayKernel::kAvx512;
+    return detail::cpuHasAvx2() ? RayKernel::kAvx2 : RayKernel::kScalar;
   }
   /// Voxel edge [m].
   double resolution() const { return res_; }
@@ -430,7 +435,7 @@ class BasicVoxelMap {
     double range2{0.0};
   };
   // One ray walk in fixed-point crossing keys (see detail::Dda), over local linear
-  // indices; the same layout feeds the AVX2 kernel.
+  // indices; the same layout feeds the AVX2 and AVX-512 kernels.
   using RayLane = detail::RayWalk;
   bool setupRay(const RayContext& ctx, const Vec3& p, RayLane* lane, InsertStats* st) const;
   // Where one walk queues its voxels: per-scan marks (0 / 1 miss / 2 hit queued, by
@@ -452,6 +457,7 @@ class BasicVoxelMap {
   void walk(const RayContext& ctx, const Vec3* points, std::size_t n, const WalkOut& out) const;
   void walkScalar(const RayContext& ctx, const Vec3* points, std::size_t n, const WalkOut& out) const;
   void walkAvx2(const RayContext& ctx, const Vec3* points, std::size_t n, const WalkOut& out) const;
+  void walkAvx512(const RayContext& ctx, const Vec3* points, std::size_t n, const WalkOut& out) const;
   void walkThreaded(const RayContext& ctx, const Vec3* points, std::size_t n, InsertStats* st);
   std::size_t walkScratchBytes() const {
     std::size_t b = 0;
@@ -508,7 +514,7 @@ class BasicVoxelMap {
   bool pristine_{true};
   // Per scan, indexed by local linear index (z * ny + y) * nx + x: 0 untouched, 1
   // miss queued, 2 hit queued; the lists hold local linear indices. Three bytes of
-  // padding past the last cell for the AVX2 walk's 4-byte gathers.
+  // padding past the last cell for the vector walks' 4-byte gathers.
   std::vector<std::uint8_t> mark_;
   std::vector<std::uint32_t> hit_list_;
   std::vector<std::uint32_t> miss_list_;

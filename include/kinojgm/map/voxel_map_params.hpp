@@ -58,9 +58,10 @@ enum class InflationStencil : std::uint8_t {
 /// Which implementation walks the rays of BasicVoxelMap::insertPointCloud. Both give
 /// the same map bit for bit (tests/voxel_map_test.cpp checks it on random scans).
 enum class RayKernel : std::uint8_t {
-  kAuto,    ///< AVX2 when the CPU has it (checked at run time), else scalar.
+  kAuto,    ///< AVX-512 when the CPU has it, else AVX2, else scalar (checked at run time).
   kScalar,  ///< The portable one-ray-at-a-time walk.
   kAvx2,    ///< The 8-ray AVX2 walk; validate() rejects it on a CPU without AVX2.
+  kAvx512,  ///< The 16-ray AVX-512F walk; validate() rejects it on a CPU without AVX-512F.
 };
 
 /// Parameters of a VoxelMap. Defaults: 0.1 m voxels in a 20 x 20 x 5 m window,
@@ -113,7 +114,8 @@ struct VoxelMapParams {
   /// resolution <= 0, window sizes <= 0 or more than 2^27 voxels in total, a window or
   /// z_min beyond 2^29 voxels from the origin, inflation < 0 or > 20 voxels,
   /// probabilities outside the ranges above, max_range <= 0, distance_max <= 0,
-  /// ray_kernel kAvx2 on a CPU (or build) without AVX2, insert_threads outside 1..64.
+  /// ray_kernel kAvx2 (kAvx512) on a CPU or build without AVX2 (AVX-512F),
+  /// insert_threads outside 1..64.
   Check validate() const;
 
   /// Voxels per axis: max(1, round(window_size / resolution)).
