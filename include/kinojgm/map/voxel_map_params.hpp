@@ -55,7 +55,7 @@ enum class InflationStencil : std::uint8_t {
   kCentreDistance,
 };
 
-/// Which implementation walks the rays of BasicVoxelMap::insertPointCloud. Both give
+/// Which implementation walks the rays of BasicVoxelMap::insertPointCloud. All give
 /// the same map bit for bit (tests/voxel_map_test.cpp checks it on random scans).
 enum class RayKernel : std::uint8_t {
   kAuto,    ///< AVX-512 when the CPU has it, else AVX2, else scalar (checked at run time).
