@@ -102,7 +102,7 @@ RayWalkResult walkRaysAvx512(const RayWalkBatch& batch, bool last_input, RayWalk
     const unsigned stopped = busy & ~active;
     if (stopped != 0 || refill) {
       refill = false;
-      // Finish the lanes that stopped, as the scalar finish().
+      // Finish the lanes that stopped.
       if (stopped != 0) {
         alignas(64) std::int64_t lin_o[kLanes], ks_o[kLanes];
         for (int g = 0; g < kGroups; ++g) {
@@ -111,16 +111,7 @@ RayWalkResult walkRaysAvx512(const RayWalkBatch& batch, bool last_input, RayWalk
         }
         for (unsigned c = stopped; c != 0; c &= c - 1) {
           const int i = __builtin_ctz(c);
-          if (ks_o[i] < kNever) {
-            queueMiss(sink, lin_o[i]);
-            ++sink->clipped;
-          } else if (L.hit[i] != 0) {
-            std::uint8_t& m = sink->mark[lin_o[i]];
-            if (m != 2) {
-              m = 2;
-              sink->hits[sink->num_hits++] = static_cast<std::uint32_t>(lin_o[i]);
-            }
-          }
+          finishRay(sink, lin_o[i], ks_o[i], L.hit[i] != 0);
         }
         busy &= ~stopped;
       }

@@ -22,17 +22,17 @@ inline void queueMiss(RayWalkSink* s, std::int64_t lin) {
   }
 }
 
-// The scalar finish(): the lane's walk stopped.
-template <class Lanes>
-inline void finishLane(const Lanes& l, int i, RayWalkSink* s) {
-  if (l.k_stop[i] < kNever) {
-    queueMiss(s, l.lin[i]);
+// The scalar finish(): a walk stopped in voxel lin; it left the window when
+// k_stop < kNever, else its end voxel gets the hit when `hit`.
+inline void finishRay(RayWalkSink* s, std::int64_t lin, std::int64_t k_stop, bool hit) {
+  if (k_stop < kNever) {
+    queueMiss(s, lin);
     ++s->clipped;
-  } else if (l.hit[i]) {
-    std::uint8_t& m = s->mark[l.lin[i]];
+  } else if (hit) {
+    std::uint8_t& m = s->mark[lin];
     if (m != 2) {
       m = 2;
-      s->hits[s->num_hits++] = static_cast<std::uint32_t>(l.lin[i]);
+      s->hits[s->num_hits++] = static_cast<std::uint32_t>(lin);
     }
   }
 }
@@ -82,7 +82,7 @@ inline void retireAndRefill(Lanes* l, unsigned check, const RayWalk* rays, std::
       const std::int64_t kmin = l->kx[i] < l->ky[i] ? (l->kx[i] < l->kz[i] ? l->kx[i] : l->kz[i])
                                                     : (l->ky[i] < l->kz[i] ? l->ky[i] : l->kz[i]);
       if (kmin < l->k_stop[i]) continue;
-      finishLane(*l, i, sink);
+      finishRay(sink, l->lin[i], l->k_stop[i], l->hit[i]);
       l->busy[i] = false;
       *busy_mask &= ~(1u << i);
     }
